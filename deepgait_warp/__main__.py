@@ -1,0 +1,5 @@
+import sys
+
+from deepgait_warp.cli import main
+
+sys.exit(main())

@@ -1,0 +1,1 @@
+"""The ANYmal-B-like robot: published figures, model description, batched leg kinematics."""
