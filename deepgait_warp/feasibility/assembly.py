@@ -1,0 +1,253 @@
+"""Batched LP assembly: from two support phases to proxsuite matrices, no loop over cases.
+
+Unknowns z = [x (3), λ_1, …, λ_K]: x is the free CoM control point relative to the
+problem origin (the start CoM c0), λ_k ≥ 0 the generator weights of wrench point k.
+Rows (all cases of a batch have the same sizes):
+
+    equality    W_k x − G_k λ_k = −w0_k              6 per wrench point
+    inequality  l ≤ h·c(x) ≤ u                          3 per kinematic point (heading-frame box)
+                −a ≤ c̈(x) ≤ a                            3 per acceleration point (if enabled)
+    box         0 ≤ λ ≤ upper,  |x| ≤ 10 m              proxsuite box constraints
+
+Scaling: wrenches are divided by m·g (force) and m·g·L (moment, L = MOMENT_SCALE_M), so λ
+is in body weights and rows are O(1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from deepgait_warp.feasibility import bezier, cones
+from deepgait_warp.feasibility.config import FeasibilityConfig
+from deepgait_warp.phases import SupportPhase
+from deepgait_warp.robot.reach import DEFAULT_REACH
+
+GRAVITY_M_S2 = 9.81
+MOMENT_SCALE_M = 0.5
+X_BOUND_M = 10.0
+OLD, COMMON, NEW = 0, 1, 2
+
+
+@dataclass
+class Transition:
+    """The geometric data of N transitions, relative to the origin c0 (world axes)."""
+
+    origin: torch.Tensor  # (N,3) world position of c0
+    points: torch.Tensor  # (N,5,3) Bézier control points, free one zero
+    duration_s: torch.Tensor  # (N,) T = t_S(prev) + t_E(next)
+    s_switch: torch.Tensor  # (N,) t_S / T
+    feet: tuple  # per stance (old, common, new): (N,4,3)
+    contacts: tuple  # per stance: (N,4) bool
+    yaw: tuple  # per stance: (N,)
+    mu: torch.Tensor  # (N,)
+
+    def select(self, index: torch.Tensor) -> "Transition":
+        """The cases picked by an index tensor."""
+        pick = lambda t: t[index]  # noqa: E731
+        return Transition(pick(self.origin), pick(self.points), pick(self.duration_s), pick(self.s_switch),
+                          tuple(map(pick, self.feet)), tuple(map(pick, self.contacts)), tuple(map(pick, self.yaw)),
+                          pick(self.mu))
+
+
+def com_of(phase: SupportPhase, offset_base_m) -> torch.Tensor:
+    off = torch.as_tensor(offset_base_m, dtype=phase.base_position.dtype)
+    return phase.base_position + torch.einsum("nij,j->ni", phase.base_rotation, off)
+
+
+def make_transition(prev: SupportPhase, nxt: SupportPhase, mu: torch.Tensor, cfg: FeasibilityConfig) -> Transition:
+    c0 = com_of(prev, cfg.com_offset_base_m)
+    c1 = com_of(nxt, cfg.com_offset_base_m) - c0
+    duration = prev.t_switch + nxt.t_elapsed
+    safe_T = duration.clamp_min(max(cfg.min_duration_s, 1e-6))
+    points = bezier.control_points(torch.zeros_like(c0), prev.base_velocity, c1, nxt.base_velocity, safe_T)
+    common = prev.contacts & nxt.contacts
+    feet_old = prev.feet - c0[:, None]
+    feet_new = nxt.feet - c0[:, None]
+    return Transition(
+        origin=c0, points=points, duration_s=safe_T, s_switch=(prev.t_switch / safe_T).clamp(0.0, 1.0),
+        feet=(feet_old, feet_old, feet_new), contacts=(prev.contacts, common, nxt.contacts),
+        yaw=(prev.yaw(), prev.yaw(), nxt.yaw()), mu=mu,
+    )
+
+
+def heading_axes(yaw: torch.Tensor) -> torch.Tensor:
+    """(N,3,3) rows: heading-frame x, y and world z, in world coordinates."""
+    c, s = yaw.cos(), yaw.sin()
+    z, o = torch.zeros_like(c), torch.ones_like(c)
+    return torch.stack([torch.stack([c, s, z], -1), torch.stack([-s, c, z], -1), torch.stack([z, z, o], -1)], -2)
+
+
+def stance_box(tr: Transition, stance: int):
+    """(lower, upper) (N,3) of h·c in the stance's heading frame: the intersection over its feet."""
+    lo_rel, hi_rel = DEFAULT_REACH.com_box_rel_foot()  # (4,3) each
+    axes = heading_axes(tr.yaw[stance])
+    foot_h = torch.einsum("nij,nfj->nfi", axes, tr.feet[stance])  # (N,4,3)
+    act = tr.contacts[stance][..., None]
+    inf = torch.tensor(float("inf"), dtype=foot_h.dtype)
+    lower = torch.where(act, foot_h + lo_rel.to(foot_h), -inf).amax(1)
+    upper = torch.where(act, foot_h + hi_rel.to(foot_h), inf).amin(1)
+    return lower, upper, axes
+
+
+def _cross_matrix(v: torch.Tensor) -> torch.Tensor:
+    z = torch.zeros_like(v[..., 0])
+    x, y, w = v.unbind(-1)
+    return torch.stack([torch.stack([z, -w, y], -1), torch.stack([w, z, -x], -1), torch.stack([-y, x, z], -1)], -2)
+
+
+def wrench_affine(tr: Transition, s: torch.Tensor, terms=None):
+    """Scaled centroidal wrench at s (N,K) as W (N,K,6,3), w0 (N,K,6): w = W·x + w0.
+
+    ``terms``: the curve's affine terms at s if already computed (bezier.affine_terms).
+    """
+    alpha, beta, alpha_dd, beta_dd = terms if terms is not None else bezier.affine_terms(tr.points, tr.duration_s, s)
+    g = torch.tensor([0.0, 0.0, -GRAVITY_M_S2], dtype=beta.dtype)
+    gamma = beta_dd - g  # c̈ − g without the free point's part
+    eye = torch.eye(3, dtype=beta.dtype).expand(*alpha.shape, 3, 3)
+    w_force = alpha_dd[..., None, None] * eye
+    w_moment = alpha_dd[..., None, None] * _cross_matrix(beta) - alpha[..., None, None] * _cross_matrix(gamma)
+    W = torch.cat([w_force, w_moment / MOMENT_SCALE_M], -2) / GRAVITY_M_S2
+    w0 = torch.cat([gamma, torch.cross(beta, gamma, dim=-1) / MOMENT_SCALE_M], -1) / GRAVITY_M_S2
+    return W, w0
+
+
+def _piece_nodes(tr: Transition, degree: int):
+    """s at degree+1 even nodes on each of the two pieces: (N,2,degree+1)."""
+    u = torch.linspace(0.0, 1.0, degree + 1, dtype=tr.duration_s.dtype)
+    a = tr.s_switch[:, None]
+    return torch.stack([a * u, a + (1 - a) * u], 1)
+
+
+def constraint_points(tr: Transition, cfg: FeasibilityConfig):
+    """Where each constraint family is imposed, as affine terms and stance labels.
+
+    Returns (wrench W, w0, wrench stance (K,)), (kin α, β, kin stance (Kk,)), (acc α̈, β̈).
+    Discrete: samples; continuous: Bézier control points of each piece (convex hull).
+    """
+    N = tr.duration_s.shape[0]
+    if cfg.mode == "discrete":
+        n = cfg.samples_per_phase
+        u = torch.linspace(0.0, 1.0, n, dtype=tr.duration_s.dtype)
+        a = tr.s_switch[:, None]
+        s_old = a * u[:-1]  # excludes the switch
+        s_new = a + (1 - a) * u[1:]
+        s = torch.cat([s_old, a, s_new], 1)  # (N, 2n-1)
+        stance = [OLD] * (n - 1) + [COMMON] + [NEW] * (n - 1)
+        terms = bezier.affine_terms(tr.points, tr.duration_s, s)
+        W, w0 = wrench_affine(tr, s, terms)
+        alpha, beta, alpha_dd, beta_dd = terms
+        # at the switch the CoM must suit both the old and the new stance boxes
+        k_idx = list(range(n)) + list(range(n - 1, 2 * n - 1))
+        k_stance = [OLD] * n + [NEW] * n
+        kin = (alpha[:, k_idx], beta[:, k_idx], k_stance)
+        acc = (alpha_dd, beta_dd)
+        return (W, w0, stance), kin, acc
+
+    # continuous: wrench is degree 6 on each piece, CoM degree 4, acceleration degree 2
+    def control(values: torch.Tensor, degree: int) -> torch.Tensor:
+        # values (N,2,degree+1,...) at even nodes -> control points, same shape
+        M = bezier.bernstein_fit_matrix(degree, values.dtype)
+        return torch.einsum("ij,npj...->npi...", M, values)
+
+    s_w = _piece_nodes(tr, 6).reshape(N, -1)
+    W, w0 = wrench_affine(tr, s_w)
+    W = control(W.reshape(N, 2, 7, 6, 3), 6)
+    w0 = control(w0.reshape(N, 2, 7, 6), 6)
+    # piece 1: 0..5 old, 6 at the switch (common); piece 2: 0 is the same point, 1..6 new
+    W = torch.cat([W[:, 0], W[:, 1, 1:]], 1)
+    w0 = torch.cat([w0[:, 0], w0[:, 1, 1:]], 1)
+    stance = [OLD] * 6 + [COMMON] + [NEW] * 6
+
+    s_k = _piece_nodes(tr, 4).reshape(N, -1)
+    alpha, beta, _, _ = bezier.affine_terms(tr.points, tr.duration_s, s_k)
+    alpha = control(alpha.reshape(N, 2, 5), 4).reshape(N, -1)
+    beta = control(beta.reshape(N, 2, 5, 3), 4).reshape(N, -1, 3)
+    kin = (alpha, beta, [OLD] * 5 + [NEW] * 5)
+
+    s_a = _piece_nodes(tr, 2).reshape(N, -1)
+    _, _, add, bdd = bezier.affine_terms(tr.points, tr.duration_s, s_a)
+    add = control(add.reshape(N, 2, 3), 2).reshape(N, -1)
+    bdd = control(bdd.reshape(N, 2, 3, 3), 2).reshape(N, -1, 3)
+    return (W, w0, stance), kin, (add, bdd)
+
+
+@dataclass
+class LPBatch:
+    """Dense LP data for N cases (float64, C-contiguous torch tensors)."""
+
+    A: torch.Tensor  # (N, n_eq, n)   equalities A z = b
+    b: torch.Tensor  # (N, n_eq)
+    C: torch.Tensor  # (N, n_in, n)   l <= C z <= u
+    l: torch.Tensor  # (N, n_in)
+    u: torch.Tensor  # (N, n_in)
+    z_lower: torch.Tensor  # (N, n)  box bounds on z
+    z_upper: torch.Tensor  # (N, n)
+    num_x: int = 3
+
+
+def _compact_stance(feet: torch.Tensor, contacts: torch.Tensor, keep: int):
+    """Stance feet first, then the first ``keep`` feet: fewer LP columns when no case has 4 feet."""
+    order = torch.argsort((~contacts).to(torch.int8), dim=-1, stable=True)[:, :keep]
+    return torch.gather(feet, 1, order[..., None].expand(-1, -1, 3)), torch.gather(contacts, 1, order)
+
+
+def assemble(tr: Transition, cfg: FeasibilityConfig) -> LPBatch:
+    N = tr.duration_s.shape[0]
+    dtype = tr.duration_s.dtype
+    (W, w0, w_stance), (k_alpha, k_beta, k_stance), (a_alpha, a_beta) = constraint_points(tr, cfg)
+    K = len(w_stance)
+    slack = cfg.two_contact_slack_nm / (cfg.mass_kg * GRAVITY_M_S2 * MOMENT_SCALE_M)
+    gens, uppers = [], []
+    for st in (OLD, COMMON, NEW):
+        count = tr.contacts[st].sum(-1)
+        keep = int(count.max()) if N else 0
+        if slack > 0 and bool((count == 2).any()):
+            keep = max(keep, 3)  # the slack columns live in an inactive foot's slots
+        keep = max(keep, 1)
+        feet, contacts = _compact_stance(tr.feet[st], tr.contacts[st], keep)
+        G, up = cones.wrench_generators(feet, contacts, tr.mu, tr.yaw[st], cfg.num_generators, MOMENT_SCALE_M, slack)
+        gens.append(G)
+        uppers.append(up.clamp_max(cfg.max_generator_weight))
+    widths = [gens[st].shape[-1] for st in w_stance]
+    offsets = [3]
+    for w in widths:
+        offsets.append(offsets[-1] + w)
+    n = offsets[-1]
+
+    # equalities: block row k = [W_k, 0, …, −G_k, …, 0]
+    A = torch.zeros(N, K, 6, n, dtype=dtype)
+    A[:, :, :, :3] = W
+    z_upper = torch.empty(N, n, dtype=dtype)
+    z_upper[:, :3] = X_BOUND_M
+    for k, st in enumerate(w_stance):
+        A[:, k, :, offsets[k]:offsets[k + 1]] = -gens[st]
+        z_upper[:, offsets[k]:offsets[k + 1]] = uppers[st]
+    z_lower = torch.zeros(N, n, dtype=dtype)
+    z_lower[:, :3] = -X_BOUND_M
+    A = A.reshape(N, 6 * K, n)
+    b = (-w0).reshape(N, 6 * K)
+
+    # kinematic rows: axes·(α x + β) within the stance box
+    boxes = {st: stance_box(tr, st) for st in set(k_stance)}
+    k_lo = torch.stack([boxes[st][0] for st in k_stance], 1)  # (N,Kk,3)
+    k_hi = torch.stack([boxes[st][1] for st in k_stance], 1)
+    k_axes = torch.stack([boxes[st][2] for st in k_stance], 1)  # (N,Kk,3,3)
+    h_beta = torch.einsum("nkij,nkj->nki", k_axes, k_beta)
+    rows = [(k_alpha[..., None, None] * k_axes).reshape(N, -1, 3)]
+    lows = [(k_lo - h_beta).reshape(N, -1)]
+    ups = [(k_hi - h_beta).reshape(N, -1)]
+    if cfg.acc_bound_m_s2 > 0:
+        eye = torch.eye(3, dtype=dtype)
+        rows.append((a_alpha[..., None, None] * eye).reshape(N, -1, 3))
+        lows.append((-cfg.acc_bound_m_s2 - a_beta).reshape(N, -1))
+        ups.append((cfg.acc_bound_m_s2 - a_beta).reshape(N, -1))
+    geo = torch.cat(rows, 1)
+    C = torch.zeros(N, geo.shape[1], n, dtype=dtype)
+    C[:, :, :3] = geo
+    # proxsuite wants finite bounds; ±1e20 acts as "none"
+    l = torch.cat(lows, 1).clamp_min(-1e20)
+    u = torch.cat(ups, 1).clamp_max(1e20)
+    return LPBatch(A.contiguous(), b.contiguous(), C.contiguous(), l.contiguous(), u.contiguous(),
+                   z_lower.contiguous(), z_upper.contiguous())

@@ -1,0 +1,120 @@
+"""``check_transitions``: the public entry point of the feasibility check.
+
+For N pairs (prev, nxt) of support phases it decides whether a CoM motion exists from
+prev to nxt (see docs/feasibility.md for the formulation). Timing: the motion lasts
+T = prev.t_switch + nxt.t_elapsed; the stance of prev holds for prev.t_switch, then the
+stance of nxt for nxt.t_elapsed; at the switch instant the feet common to both must carry
+the robot.
+
+Cheap structural pre-filters answer INFEASIBLE without an LP:
+  * prev or nxt has fewer than two stance feet (policy: a single point contact cannot
+    carry a phase of finite duration with zero angular-momentum rate; not an LP verdict);
+  * T < min_duration_s;
+  * a stance foot farther than the leg reach from its hip at the given base pose (a rule
+    the LP cannot express; documented in robot/reach.py);
+  * the start CoM outside the old stance's kinematic box, the end CoM outside the new
+    one's, or an empty box: the LP has these rows with no dependence on x (α = 0 at the
+    ends), so it would say INFEASIBLE too.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from dataclasses import dataclass, field
+
+import torch
+
+from deepgait_warp.errors import UserInputError
+from deepgait_warp.feasibility import assembly
+from deepgait_warp.feasibility.config import FeasibilityConfig
+from deepgait_warp.feasibility.solve import FEASIBLE, INFEASIBLE, SOLVER_FAILED, solve_batch
+from deepgait_warp.phases import SupportPhase
+from deepgait_warp.robot.reach import feet_within_reach
+
+STATUS_NAMES = {FEASIBLE: "FEASIBLE", INFEASIBLE: "INFEASIBLE", SOLVER_FAILED: "SOLVER_FAILED"}
+_BOX_TOL_M = 1e-9
+
+
+@dataclass
+class FeasibilityResult:
+    status: torch.Tensor  # (N,) int64: FEASIBLE=0, INFEASIBLE=1, SOLVER_FAILED=2
+    feasible: torch.Tensor  # (N,) bool
+    com_control_point: torch.Tensor  # (N,3) world frame, m; NaN where not feasible
+    counts: dict = field(default_factory=dict)  # feasible / infeasible / solver_failed / prefiltered / total
+
+
+def _prefilter(prev: SupportPhase, nxt: SupportPhase, tr: assembly.Transition, cfg: FeasibilityConfig) -> torch.Tensor:
+    """(N,) bool: True where the case is INFEASIBLE without an LP."""
+    bad = (prev.num_contacts() < 2) | (nxt.num_contacts() < 2)
+    bad |= (prev.t_switch + nxt.t_elapsed) < cfg.min_duration_s
+    if cfg.check_reach:
+        bad |= ~feet_within_reach(prev.base_rotation, prev.base_position, prev.feet, prev.contacts)
+        bad |= ~feet_within_reach(nxt.base_rotation, nxt.base_position, nxt.feet, nxt.contacts)
+    ends = {assembly.OLD: torch.zeros_like(tr.origin), assembly.NEW: tr.points[:, 4]}
+    for st, c in ends.items():
+        lo, hi, axes = assembly.stance_box(tr, st)
+        hc = torch.einsum("nij,nj->ni", axes, c)
+        bad |= ((hc < lo - _BOX_TOL_M) | (hc > hi + _BOX_TOL_M)).any(-1)
+    for st in (assembly.OLD, assembly.NEW):
+        lo, hi, _ = assembly.stance_box(tr, st)
+        bad |= (lo > hi).any(-1)
+    return bad
+
+
+def check_transitions(prev: SupportPhase, nxt: SupportPhase, mu: float | torch.Tensor = 0.7,
+                      config: FeasibilityConfig | None = None) -> FeasibilityResult:
+    """Verdicts for N transitions prev[i] -> nxt[i]; ``mu`` a scalar or (N,) friction coefficient."""
+    cfg = config or FeasibilityConfig()
+    if len(prev) != len(nxt):
+        raise ValueError(f"check_transitions: {len(prev)} prev phases but {len(nxt)} next phases")
+    device = prev.base_position.device
+    prev = prev.to("cpu", torch.float64)
+    nxt = nxt.to("cpu", torch.float64)
+    N = len(prev)
+    mu_t = torch.as_tensor(mu, dtype=torch.float64).cpu().reshape(-1).expand(N).clone()
+    if not bool(torch.isfinite(mu_t).all()) or bool((mu_t <= 0).any()):
+        raise UserInputError("mu: expected positive finite friction coefficients")
+    for name in ("base_rotation", "base_position", "base_velocity", "feet", "t_elapsed", "t_switch"):
+        for which, ph in (("prev", prev), ("nxt", nxt)):
+            if not bool(torch.isfinite(getattr(ph, name)).all()):
+                raise UserInputError(f"{which}.{name}: expected finite numbers, got NaN or inf")
+    if bool(((prev.t_switch < 0) | (nxt.t_elapsed < 0)).any()):
+        raise UserInputError("prev.t_switch / nxt.t_elapsed: negative duration; expected values >= 0 s")
+    status = torch.full((N,), INFEASIBLE, dtype=torch.int64)
+    point = torch.full((N, 3), float("nan"), dtype=torch.float64)
+    counts = {"total": N, "prefiltered": 0}
+    with _single_torch_thread():
+        _run(prev, nxt, mu_t, cfg, status, point, counts)
+    for code, name in STATUS_NAMES.items():
+        counts[name.lower()] = int((status == code).sum())
+    feasible = status == FEASIBLE
+    point[~feasible] = float("nan")
+    return FeasibilityResult(status.to(device), feasible.to(device), point.to(device), counts)
+
+
+@contextlib.contextmanager
+def _single_torch_thread():
+    """Assembly runs many small tensor ops: torch's intra-op threads only add sync cost and
+    fight the solver's threads (measured 0.15 s single-threaded vs 0.6–1.7 s with 2 threads
+    for 2,000 cases on the 2-core box). Restored afterwards."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def _run(prev, nxt, mu_t, cfg, status, point, counts) -> None:
+    N = len(prev)
+    if N:
+        tr = assembly.make_transition(prev, nxt, mu_t, cfg)
+        pre = _prefilter(prev, nxt, tr, cfg)
+        counts["prefiltered"] = int(pre.sum())
+        todo = torch.nonzero(~pre).squeeze(-1)
+        if todo.numel():
+            sub = tr if todo.numel() == N else tr.select(todo)
+            lp = assembly.assemble(sub, cfg)
+            st, z = solve_batch(lp, cfg)
+            status[todo] = torch.from_numpy(st)
+            point[todo] = torch.from_numpy(z[:, :3]) + sub.origin

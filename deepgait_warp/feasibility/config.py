@@ -1,0 +1,40 @@
+"""Settings of the transition feasibility check (validated like every project config)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from deepgait_warp.config import bounds
+from deepgait_warp.robot.anymal_b import ANYMAL_B
+
+
+@dataclass
+class FeasibilityConfig:
+    # "discrete": wrench/kinematics at sampled instants (fast, as CROC's default entry point);
+    # "continuous": at every Bézier control point of each piece (holds for all t, slower).
+    mode: str = field(default="discrete", metadata=bounds(choices=("discrete", "continuous")))
+    # Discrete mode: instants per contact phase, both ends included (the switch is shared).
+    samples_per_phase: int = field(default=3, metadata=bounds(2, 20))
+    num_generators: int = field(default=4, metadata=bounds(3, 16))
+    mass_kg: float = field(default=ANYMAL_B.total_mass_kg, metadata=bounds(1.0, 500.0))
+    # CoM = base origin + R_B · offset (base frame, m); the CoM velocity is taken as v_B.
+    com_offset_base_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # Per-axis |c̈| bound in m/s²; 0 disables it.
+    acc_bound_m_s2: float = field(default=0.0, metadata=bounds(0.0, 100.0))
+    # Two-contact relaxation: |moment about the support line| allowed (N·m); 0 = exact.
+    two_contact_slack_nm: float = field(default=1.5, metadata=bounds(0.0, 100.0))
+    # Transitions shorter than this (t_S + t_E, s) are INFEASIBLE (no curve to fit).
+    min_duration_s: float = field(default=1e-3, metadata=bounds(0.0, 1.0))
+    # Solver: absolute tolerance in scaled units (body weights), iteration cap, threads.
+    eps_abs: float = field(default=1e-6, metadata=bounds(1e-12, 1e-2))
+    max_iter: int = field(default=200, metadata=bounds(1, 100000))
+    num_threads: int = field(default=2, metadata=bounds(1, 64))
+    # "box": solve_no_gil with native box bounds on a thread pool (faster here);
+    # "batchqp": BatchQP + solve_in_parallel, bounds as rows (see solve.py).
+    backend: str = field(default="box", metadata=bounds(choices=("box", "batchqp")))
+    # A SOLVED answer must reproduce the wrench to this residual (body weights) to count as FEASIBLE.
+    verify_tol: float = field(default=1e-4, metadata=bounds(1e-12, 1.0))
+    # Upper bound per generator weight, in body weights (no practical restriction).
+    max_generator_weight: float = field(default=100.0, metadata=bounds(1.0, 1e6))
+    # Apply the reach prefilter (hip-to-foot distance at the given base poses).
+    check_reach: bool = True

@@ -1,0 +1,101 @@
+"""deepgait feasibility check: output and bad input (one stderr line, exit 2)."""
+
+import copy
+import importlib.util
+import json
+
+import pytest
+
+import deepgait_warp.cli as cli
+from deepgait_warp.cli import main
+
+
+@pytest.fixture(autouse=True)
+def _only_present_command_modules(monkeypatch):
+    """Other groups of the shared CLI are written in parallel; skip modules not there yet."""
+
+    def present(name):
+        try:
+            return importlib.util.find_spec(name) is not None
+        except ModuleNotFoundError:
+            return False
+
+    monkeypatch.setattr(cli, "COMMAND_MODULES", [m for m in cli.COMMAND_MODULES if present(m)])
+    assert "deepgait_warp.feasibility.commands" in cli.COMMAND_MODULES
+
+FEET = [[0.34, 0.2, 0.0], [0.34, -0.2, 0.0], [-0.34, 0.2, 0.0], [-0.34, -0.2, 0.0]]
+PHASE = {"base_position": [0, 0, 0.5], "base_rpy": [0, 0, 0], "base_velocity": [0, 0, 0], "feet": FEET,
+         "contacts": [1, 1, 1, 1], "t_elapsed": 0.5, "t_switch": 0.5}
+GOOD = {"from": copy.deepcopy(PHASE), "to": copy.deepcopy(PHASE)}
+
+
+def write(tmp_path, data, raw=None):
+    p = tmp_path / "cases.json"
+    p.write_text(raw if raw is not None else json.dumps(data))
+    return str(p)
+
+
+def test_check_json_output(tmp_path, capsys):
+    far = copy.deepcopy(GOOD)
+    far["from"]["base_position"] = [0.5, 0, 0.5]
+    far["to"]["base_position"] = [0.5, 0, 0.5]
+    far["mu"] = 0.5
+    assert main(["feasibility", "check", write(tmp_path, [GOOD, far]), "--json"]) == 0
+    lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    assert lines[0]["feasible"] and lines[0]["status"] == "FEASIBLE" and len(lines[0]["com_control_point"]) == 3
+    assert not lines[1]["feasible"] and lines[1]["status"] == "INFEASIBLE" and lines[1]["com_control_point"] is None
+    assert main(["feasibility", "check", write(tmp_path, [GOOD])]) == 0
+    assert "FEASIBLE" in capsys.readouterr().out
+
+
+def _mutate(path, value):
+    case = copy.deepcopy(GOOD)
+    target = case
+    for key in path[:-1]:
+        target = target[key]
+    if value is KeyError:
+        del target[path[-1]]
+    else:
+        target[path[-1]] = value
+    return [GOOD, case]
+
+
+BAD = [
+    (_mutate(("to", "t_switch"), KeyError), "cases[1].to.t_switch"),
+    (_mutate(("from", "spin"), 1.0), "cases[1].from.spin"),
+    (_mutate(("extra",), 1), "cases[1].extra"),
+    (_mutate(("from", "base_velocity"), [0, 0]), "cases[1].from.base_velocity"),
+    (_mutate(("to", "feet"), FEET[:2]), "cases[1].to.feet"),
+    (_mutate(("from", "base_position"), [0, float("nan"), 0.5]), "cases[1].from.base_position[1]"),
+    (_mutate(("to", "t_elapsed"), -1.0), "cases[1].to.t_elapsed"),
+    (_mutate(("to", "contacts"), [1, 0, 0, 0]), "cases[1].to.contacts"),
+    (_mutate(("mu",), -0.3), "cases[1].mu"),
+    (_mutate(("to",), KeyError), "cases[1].to"),
+]
+
+
+@pytest.mark.parametrize("data,needle", BAD)
+def test_bad_case_one_line_exit_2(tmp_path, capsys, data, needle):
+    # json.dumps writes NaN as the (non-standard) token NaN, which Python's json reads back
+    assert main(["feasibility", "check", write(tmp_path, data)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0], err
+
+
+@pytest.mark.parametrize("raw,needle", [("[{]", "bad JSON"), ("{}", "list of cases"), ("[]", "list of cases")])
+def test_bad_file(tmp_path, capsys, raw, needle):
+    assert main(["feasibility", "check", write(tmp_path, None, raw)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0]
+
+
+def test_unreadable_file(tmp_path, capsys):
+    assert main(["feasibility", "check", str(tmp_path / "missing.json")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot read" in err[0]
+
+
+def test_bench_runs(capsys):
+    assert main(["bench", "feasibility", "--num", "40", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["batched_checks_per_s"] > 0 and out["sequential_checks_per_s"] > 0 and out["ratio"] > 0
