@@ -185,6 +185,15 @@ class LPBatch:
     z_lower: torch.Tensor  # (N, n)  box bounds on z
     z_upper: torch.Tensor  # (N, n)
     num_x: int = 3
+    # (first, end) columns of −G_k for wrench point k, whose equality rows are 6k … 6k+5
+    # (the block structure certify.py uses; A[:, 6k:6k+6, :num_x] is W_k).
+    wrench_blocks: tuple = ()
+
+    def select(self, index: torch.Tensor) -> "LPBatch":
+        """The cases picked by an index tensor (same columns and rows)."""
+        return LPBatch(*(t[index].contiguous() for t in (self.A, self.b, self.C, self.l, self.u, self.z_lower,
+                                                          self.z_upper)), num_x=self.num_x,
+                       wrench_blocks=self.wrench_blocks)
 
 
 def _compact_stance(feet: torch.Tensor, contacts: torch.Tensor, keep: int):
@@ -250,4 +259,5 @@ def assemble(tr: Transition, cfg: FeasibilityConfig) -> LPBatch:
     l = torch.cat(lows, 1).clamp_min(-1e20)
     u = torch.cat(ups, 1).clamp_max(1e20)
     return LPBatch(A.contiguous(), b.contiguous(), C.contiguous(), l.contiguous(), u.contiguous(),
-                   z_lower.contiguous(), z_upper.contiguous())
+                   z_lower.contiguous(), z_upper.contiguous(),
+                   wrench_blocks=tuple((offsets[k], offsets[k + 1]) for k in range(K)))

@@ -2,11 +2,14 @@
 
 Used by ``deepgait bench feasibility`` and scripts/bench_feasibility.py. Both rates include
 assembly and pre-filters: the batched rate calls check_transitions once on N cases, the
-sequential rate calls it once per case (a new problem each, same formulation).
+sequential rate calls it once per case (a new problem each, same formulation). With the
+certificate fast path on, the plain LP path is also timed batched on the same cases (same
+run) and its verdicts compared.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -77,8 +80,15 @@ def run_benchmark(num: int = 2000, num_sequential: int | None = None, config: Fe
     agree = sum(int(a == b) for a, b in zip(seq_status, res.status[:n_seq].tolist()))
     batched_rate = num / batched_s
     seq_rate = n_seq / seq_s
+    extra = {"certified_share": res.counts.get("certified", 0) / max(num, 1)}
+    if cfg.certificate_fast_path:  # the plain LP path on the same cases, same run, for comparison
+        lp_cfg = dataclasses.replace(cfg, certificate_fast_path=False)
+        t0 = time.perf_counter()
+        lp_res = check_transitions(prev, nxt, 0.7, lp_cfg)
+        extra["lp_only_batched_checks_per_s"] = num / (time.perf_counter() - t0)
+        extra["lp_only_verdict_agreement"] = float((lp_res.status == res.status).double().mean())
     return {
         "num_batched": num, "num_sequential": n_seq, "mode": cfg.mode, "threads": cfg.num_threads,
         "batched_checks_per_s": batched_rate, "sequential_checks_per_s": seq_rate,
-        "ratio": batched_rate / seq_rate, "counts": res.counts, "sequential_agreement": agree / n_seq,
+        "ratio": batched_rate / seq_rate, "counts": res.counts, "sequential_agreement": agree / n_seq, **extra,
     }

@@ -15,6 +15,10 @@ Cheap structural pre-filters answer INFEASIBLE without an LP:
   * the start CoM outside the old stance's kinematic box, the end CoM outside the new
     one's, or an empty box: the LP has these rows with no dependence on x (α = 0 at the
     ends), so it would say INFEASIBLE too.
+
+Then, with ``certificate_fast_path`` (default), certify.py tries batched minimum-norm
+certificates; a case is FEASIBLE without an LP only if its certificate passes solve.verify
+(the rule a proxsuite answer must pass). The rest goes to proxsuite (solve_batch).
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ import torch
 
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.feasibility import assembly
+from deepgait_warp.feasibility.certify import certify
 from deepgait_warp.feasibility.config import FeasibilityConfig
 from deepgait_warp.feasibility.solve import FEASIBLE, INFEASIBLE, SOLVER_FAILED, solve_batch
 from deepgait_warp.phases import SupportPhase
@@ -40,7 +45,8 @@ class FeasibilityResult:
     status: torch.Tensor  # (N,) int64: FEASIBLE=0, INFEASIBLE=1, SOLVER_FAILED=2
     feasible: torch.Tensor  # (N,) bool
     com_control_point: torch.Tensor  # (N,3) world frame, m; NaN where not feasible
-    counts: dict = field(default_factory=dict)  # feasible / infeasible / solver_failed / prefiltered / total
+    # feasible / infeasible / solver_failed / prefiltered / total; certified: FEASIBLE by the fast path
+    counts: dict = field(default_factory=dict)
 
 
 def _prefilter(prev: SupportPhase, nxt: SupportPhase, tr: assembly.Transition, cfg: FeasibilityConfig) -> torch.Tensor:
@@ -82,7 +88,7 @@ def check_transitions(prev: SupportPhase, nxt: SupportPhase, mu: float | torch.T
         raise UserInputError("prev.t_switch / nxt.t_elapsed: negative duration; expected values >= 0 s")
     status = torch.full((N,), INFEASIBLE, dtype=torch.int64)
     point = torch.full((N, 3), float("nan"), dtype=torch.float64)
-    counts = {"total": N, "prefiltered": 0}
+    counts = {"total": N, "prefiltered": 0, "certified": 0}
     with _single_torch_thread():
         _run(prev, nxt, mu_t, cfg, status, point, counts)
     for code, name in STATUS_NAMES.items():
@@ -115,6 +121,16 @@ def _run(prev, nxt, mu_t, cfg, status, point, counts) -> None:
         if todo.numel():
             sub = tr if todo.numel() == N else tr.select(todo)
             lp = assembly.assemble(sub, cfg)
-            st, z = solve_batch(lp, cfg)
-            status[todo] = torch.from_numpy(st)
-            point[todo] = torch.from_numpy(z[:, :3]) + sub.origin
+            if cfg.certificate_fast_path:
+                ok, zc = certify(lp, cfg.verify_tol)
+                counts["certified"] = int(ok.sum())
+                status[todo[ok]] = FEASIBLE
+                point[todo[ok]] = zc[ok, :3] + sub.origin[ok]
+                rest = torch.nonzero(~ok).squeeze(-1)
+                todo, lp, origin = todo[rest], lp.select(rest), sub.origin[rest]
+            else:
+                origin = sub.origin
+            if todo.numel():
+                st, z = solve_batch(lp, cfg)
+                status[todo] = torch.from_numpy(st)
+                point[todo] = torch.from_numpy(z[:, :3]) + origin

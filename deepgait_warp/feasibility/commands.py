@@ -111,6 +111,11 @@ def _bench(args) -> int:
               f"batched {out['batched_checks_per_s']:.0f} checks/s on {out['num_batched']}, "
               f"one by one {out['sequential_checks_per_s']:.0f} checks/s on {out['num_sequential']}, "
               f"ratio {out['ratio']:.2f}; verdicts {out['counts']}")
+        line = f"certificate fast path: {100 * out['certified_share']:.1f} % of cases certified without an LP"
+        if "lp_only_batched_checks_per_s" in out:
+            line += (f"; plain LP path batched {out['lp_only_batched_checks_per_s']:.0f} checks/s, "
+                     f"same verdicts on {100 * out['lp_only_verdict_agreement']:.1f} % of cases")
+        print(line)
     return 0
 
 

@@ -36,5 +36,9 @@ class FeasibilityConfig:
     verify_tol: float = field(default=1e-4, metadata=bounds(1e-12, 1.0))
     # Upper bound per generator weight, in body weights (no practical restriction).
     max_generator_weight: float = field(default=100.0, metadata=bounds(1.0, 1e6))
+    # Certificate fast path (certify.py): try batched minimum-norm certificates first; a case is
+    # FEASIBLE without an LP only if its certificate passes the same re-verification as a
+    # proxsuite answer. Everything not certified goes to proxsuite. False: plain LP path.
+    certificate_fast_path: bool = True
     # Apply the reach prefilter (hip-to-foot distance at the given base poses).
     check_reach: bool = True

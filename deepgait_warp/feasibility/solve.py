@@ -8,7 +8,8 @@ verdict comes from proxsuite's status:
     anything else              -> SOLVER_FAILED (iteration limit, numerical trouble)
 
 A SOLVED answer whose equality residual or bound violation exceeds ``verify_tol`` is
-counted as SOLVER_FAILED, never as feasible.
+counted as SOLVER_FAILED, never as feasible. The rule is ``verify``, which the certificate
+fast path (certify.py) applies to its own points too.
 
 Two back-ends (``FeasibilityConfig.backend``), same LP, same verdicts:
 
@@ -26,6 +27,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import proxsuite
+import torch
 
 from deepgait_warp.feasibility.assembly import LPBatch
 from deepgait_warp.feasibility.config import FeasibilityConfig
@@ -105,6 +107,27 @@ def _solve_batchqp(A, b, C, lo, up, zl, zu, cfg):
     return status, z
 
 
+def verify(lp: LPBatch, z: torch.Tensor, index: torch.Tensor | None = None):
+    """The re-verification rule every FEASIBLE answer must pass (proxsuite's or a certificate's).
+
+    z (M, n) for the cases ``index`` of ``lp`` (all when None) is clipped to the box bounds;
+    it passes if the equality residual and the violation of the inequality rows are both
+    within ``tol``. Returns residual (M,) (the larger of the two) and the clipped z. The
+    solver path rejects ``residual > tol``; the certificate path accepts only ``residual <= tol``
+    (so a NaN never certifies).
+    """
+    pick = (lambda t: t) if index is None else (lambda t: t[index])  # noqa: E731
+    zl, zu = pick(lp.z_lower), pick(lp.z_upper)
+    zz = torch.minimum(torch.maximum(z, zl), zu)
+    eq_res = ((pick(lp.A) @ zz[..., None])[..., 0] - pick(lp.b)).abs().amax(1)
+    if lp.C.shape[1]:
+        cz = (pick(lp.C) @ zz[..., None])[..., 0]
+        in_res = torch.maximum(pick(lp.l) - cz, cz - pick(lp.u)).amax(1)
+    else:
+        in_res = torch.zeros_like(eq_res)
+    return torch.maximum(eq_res, in_res), zz
+
+
 def solve_batch(lp: LPBatch, cfg: FeasibilityConfig):
     """Returns status (N,) int and z (N, n) float64 (NaN rows where not FEASIBLE)."""
     A, b, C = lp.A.numpy(), lp.b.numpy(), lp.C.numpy()
@@ -116,13 +139,10 @@ def solve_batch(lp: LPBatch, cfg: FeasibilityConfig):
 
     ok = status == FEASIBLE
     if ok.any():
-        zz = np.clip(z[ok], zl[ok], zu[ok])
-        eq_res = np.abs(np.einsum("kij,kj->ki", A[ok], zz) - b[ok]).max(1)
-        cz = np.einsum("kij,kj->ki", C[ok], zz)
-        in_res = np.maximum(lo[ok] - cz, cz - up[ok]).max(1) if C.shape[1] else np.zeros(len(zz))
-        bad = np.maximum(eq_res, in_res) > cfg.verify_tol
-        z[ok] = zz
-        idx = np.nonzero(ok)[0][bad]
-        status[idx] = SOLVER_FAILED
-        z[idx] = np.nan
+        idx = np.nonzero(ok)[0]
+        resid, zz = verify(lp, torch.from_numpy(z[ok]), torch.from_numpy(idx))
+        z[ok] = zz.numpy()
+        bad = idx[(resid > cfg.verify_tol).numpy()]
+        status[bad] = SOLVER_FAILED
+        z[bad] = np.nan
     return status, z

@@ -1,0 +1,56 @@
+"""Certificate fast path (feasibility/certify.py): same verdicts as the plain LP path, genuine certificates."""
+
+import torch
+from test_feasibility_physics import CASES, MASS, _max_cone_violation
+
+from deepgait_warp.feasibility import FEASIBLE, FeasibilityConfig, check_transitions
+from deepgait_warp.feasibility import assembly
+from deepgait_warp.feasibility.bench import random_crawl_steps
+from deepgait_warp.feasibility.certify import certify
+from deepgait_warp.feasibility.solve import solve_batch, verify
+from deepgait_warp.phases import SupportPhase
+
+
+def test_fast_path_verdicts_match_the_lp_path():
+    rp, rn = random_crawl_steps(300, seed=23)
+    prev = SupportPhase.cat([c[0] for c in CASES.values()] + [rp])
+    nxt = SupportPhase.cat([c[1] for c in CASES.values()] + [rn])
+    mu = torch.tensor([c[2] for c in CASES.values()] + [0.7] * 300, dtype=torch.float64)
+    fast = check_transitions(prev, nxt, mu, FeasibilityConfig(certificate_fast_path=True))
+    plain = check_transitions(prev, nxt, mu, FeasibilityConfig(certificate_fast_path=False))
+    assert fast.status.tolist() == plain.status.tolist()
+    assert plain.counts["certified"] == 0
+    assert 0.5 * fast.counts["feasible"] < fast.counts["certified"] <= fast.counts["feasible"]
+    assert torch.isfinite(fast.com_control_point[fast.feasible]).all()
+    assert torch.isnan(fast.com_control_point[~fast.feasible]).all()
+
+
+def test_certificates_pass_the_solver_rule_and_never_contradict_it():
+    cfg = FeasibilityConfig()
+    prev, nxt = random_crawl_steps(200, seed=29)
+    mu = torch.full((200,), 0.7, dtype=torch.float64)
+    lp = assembly.assemble(assembly.make_transition(prev, nxt, mu, cfg), cfg)
+    ok, z = certify(lp, cfg.verify_tol)
+    assert ok.any() and torch.isnan(z[~ok]).all()
+    resid, _ = verify(lp, z[ok], torch.nonzero(ok).squeeze(-1))
+    assert (resid <= cfg.verify_tol).all()
+    assert (z[ok] >= lp.z_lower[ok]).all() and (z[ok] <= lp.z_upper[ok]).all()
+    status, _ = solve_batch(lp, cfg)
+    assert (torch.from_numpy(status)[ok] == FEASIBLE).all()
+
+
+def test_certified_curves_keep_the_wrench_in_the_cone():
+    """Continuous mode, fast path on: certified control points hold at 200 instants (nnls)."""
+    weight = MASS * 9.81
+    prev, nxt = random_crawl_steps(12, seed=5)
+    res = check_transitions(prev, nxt, 0.7, FeasibilityConfig(mode="continuous"))
+    assert res.counts["certified"] > 0
+    checked = 0
+    for i in torch.nonzero(res.feasible).squeeze(-1).tolist():
+        one = check_transitions(prev.select(i), nxt.select(i), 0.7, FeasibilityConfig(mode="continuous"))
+        if one.counts["certified"] == 1:  # the point below comes from the fast path
+            assert torch.allclose(one.com_control_point[0], res.com_control_point[i])
+            worst = _max_cone_violation(prev.select(i), nxt.select(i), res.com_control_point[i:i + 1], 0.7)
+            assert worst < 1e-3 * weight
+            checked += 1
+    assert checked > 0
