@@ -1,0 +1,200 @@
+"""``deepgait train|eval|bench controller``: train, evaluate and benchmark the gait controller.
+
+    deepgait train controller --terrain flat_world --num-envs 64 --iterations 300 --run-dir runs/gc [--resume]
+    deepgait eval controller [--policy FILE] --terrain flat_world --episodes 32 [--json]
+    deepgait bench controller [--num-envs 64] [--json]
+
+``train``, ``eval`` and ``bench`` are groups shared with other parts (the planner); this
+module adds its ``controller`` target to them through the cli's register_<group> hooks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+from deepgait_warp.errors import UserInputError
+
+
+def _int_at_least(low: int, name: str):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer; expected an integer >= {low}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{value} is too small; expected an integer >= {low}")
+        return value
+    return parse
+
+
+def _common(p, default_envs: int) -> None:
+    p.add_argument("--terrain", default="flat_world", help="terrain scenario name (default flat_world)")
+    p.add_argument("--num-envs", type=_int_at_least(1, "--num-envs"), default=default_envs,
+                   help=f"parallel robots (default {default_envs})")
+    p.add_argument("--device", default="cpu", choices=("cpu", "cuda"), help="simulation/learning device")
+    p.add_argument("--seed", type=_int_at_least(0, "--seed"), default=0, help="random seed (default 0)")
+    p.add_argument("--config", default=None, help="a TOML file with a [controller] table overriding env settings")
+
+
+def register_train(train_subparsers) -> None:
+    t = train_subparsers.add_parser("controller", help="train the gait controller with PPO (rsl-rl)")
+    _common(t, 64)
+    t.add_argument("--iterations", type=_int_at_least(1, "--iterations"), required=True,
+                   help="total PPO iterations of the run (a resumed run continues to this total)")
+    t.add_argument("--run-dir", required=True, help="run folder (checkpoints, TensorBoard, config.toml, policy.onnx)")
+    t.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
+    t.add_argument("--steps-per-env", type=_int_at_least(1, "--steps-per-env"), default=24,
+                   help="rollout length per iteration (default 24)")
+    t.set_defaults(func=cmd_train)
+
+
+def register_eval(eval_subparsers) -> None:
+    e = eval_subparsers.add_parser("controller", help="foothold tracking metrics of a gait-controller policy")
+    _common(e, 16)
+    e.add_argument("--policy", default=None, help="a .pt checkpoint or .onnx file (default: the shipped flat-world policy)")
+    e.add_argument("--episodes", type=_int_at_least(1, "--episodes"), default=16, help="episodes to run (default 16)")
+    e.add_argument("--zero-policy", action="store_true", help="baseline: zero actions (hold the default stance)")
+    e.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    e.set_defaults(func=cmd_eval)
+
+
+def register_bench(bench_subparsers) -> None:
+    b = bench_subparsers.add_parser("controller", help="controller env overhead vs bare physics step time")
+    _common(b, 64)
+    b.add_argument("--steps", type=_int_at_least(1, "--steps"), default=100, help="timed steps (default 100)")
+    b.add_argument("--json", action="store_true", help="print the figures as JSON")
+    b.set_defaults(func=cmd_bench)
+
+
+# --------------------------------------------------------------------------- helpers
+def env_config(args):
+    """The env config from the defaults, an optional --config file and the flags."""
+    import dataclasses
+    import tomllib
+
+    from deepgait_warp.config import from_dict
+    from deepgait_warp.controller.config import ControllerEnvConfig
+
+    data: dict = {}
+    if args.config is not None:
+        path = Path(args.config)
+        if not path.is_file():
+            raise UserInputError(f"--config: {str(path)!r} does not exist; expected a TOML file")
+        try:
+            doc = tomllib.loads(path.read_text())
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise UserInputError(f"--config: {str(path)!r} is not valid TOML ({exc})") from None
+        data = doc.get("controller", doc.get("env", doc))
+    cfg = from_dict(ControllerEnvConfig, data, where="controller")
+    cfg = dataclasses.replace(cfg, terrain=args.terrain, num_envs=args.num_envs, device=args.device)
+    _check_terrain(cfg.terrain)
+    if cfg.device == "cuda":
+        import torch
+
+        if not torch.cuda.is_available():
+            raise UserInputError("--device: 'cuda' is not available on this machine; expected 'cpu'")
+    return cfg
+
+
+def _check_terrain(name: str) -> None:
+    try:
+        from deepgait_warp.terrain import list_scenarios
+    except ImportError:
+        if name != "flat_world":
+            raise UserInputError(f"--terrain: {name!r} is unknown; expected flat_world") from None
+        return
+    names = list(list_scenarios())
+    if name not in names:
+        raise UserInputError(f"--terrain: {name!r} is unknown; expected one of {', '.join(names)}")
+
+
+def train_config(steps_per_env: int) -> dict:
+    from deepgait_warp.learning import ppo_config
+
+    return ppo_config(obs_groups={"actor": ["actor"], "critic": ["critic"]}, actor_hidden_dims=(128, 128),
+                      critic_hidden_dims=(128, 128), activation="tanh", init_std=0.25,
+                      num_steps_per_env=steps_per_env, save_interval=25, learning_rate=5e-4)
+
+
+# --------------------------------------------------------------------------- commands
+def _cpu_threads(cfg) -> None:
+    """Small-tensor torch work gains nothing from threads; leave the cores to the physics."""
+    if cfg.device == "cpu":
+        import torch
+
+        torch.set_num_threads(1)
+
+
+def cmd_train(args) -> int:
+    from deepgait_warp.config import to_dict
+    from deepgait_warp.controller.env import ControllerEnv
+    from deepgait_warp.learning import train_policy
+
+    cfg = env_config(args)
+    _cpu_threads(cfg)
+    resolved = {"controller": to_dict(cfg), "steps_per_env": args.steps_per_env}
+    run_dir = Path(args.run_dir)
+    if run_dir.exists() and not run_dir.is_dir():
+        raise UserInputError(f"--run-dir: {str(run_dir)!r} is a file; expected a folder")
+    env = ControllerEnv(cfg, seed=args.seed)
+    train_policy(env, train_config(args.steps_per_env), run_dir, args.iterations, resume=args.resume,
+                 seed=args.seed, kind="controller", resolved_config=resolved)
+    return 0
+
+
+def _load(path: str | None):
+    from deepgait_warp.controller.evaluate import SHIPPED_POLICY, check_policy_layout
+    from deepgait_warp.learning import load_policy
+
+    p = Path(path) if path is not None else SHIPPED_POLICY
+    if path is None and not p.is_file():
+        raise UserInputError(f"--policy: the shipped policy {str(p)!r} is missing; pass --policy FILE")
+    policy = load_policy(p)
+    check_policy_layout(policy)
+    return policy
+
+
+def cmd_eval(args) -> int:
+    from deepgait_warp.controller.evaluate import evaluate
+
+    if args.zero_policy and args.policy is not None:
+        raise UserInputError("--zero-policy: not allowed together with --policy; expected one of them")
+    policy = None if args.zero_policy else _load(args.policy)
+    cfg = env_config(args)
+    _cpu_threads(cfg)
+    out = evaluate(policy, cfg, args.episodes, seed=args.seed)
+    out["policy"] = "zero actions" if policy is None else str(policy.source)
+    if args.json:
+        clean = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}
+        print(json.dumps(clean, indent=2))  # NaN (e.g. no touchdowns) becomes null
+    else:
+        print(f"policy {out['policy']} on {out['terrain']}: {out['episodes']} episodes, "
+              f"{out['sim_time_s']:.0f} s robot time")
+        print(f"  footholds reached (5 cm, at touchdown): {out['footholds_reached_share']:.3f} "
+              f"of {out['touchdowns']} touchdowns")
+        print(f"  mean foothold error at touchdown: {out['touchdown_error_m']:.3f} m; "
+              f"grounded stance feet: {out['stance_foothold_error_m']:.3f} m")
+        print(f"  contact-schedule agreement: {out['contact_schedule_agreement']:.3f} "
+              f"(swing feet off the ground when planned: {out['swing_agreement']:.3f})")
+        print(f"  falls per minute: {out['falls_per_minute']:.2f} ({out['falls']} falls)")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from deepgait_warp.controller.bench import run_bench
+
+    cfg = env_config(args)
+    _cpu_threads(cfg)
+    out = run_bench(cfg, steps=args.steps, seed=args.seed)
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        parts = ", ".join(f"{k} {v:.2f} ms" for k, v in out["parts_ms"].items())
+        print(f"controller env, {out['num_envs']} robots ({out['device']}): physics "
+              f"{out['physics_step_ms']:.2f} ms/step, env step {out['env_step_ms']:.2f} ms/step -> overhead "
+              f"{100 * out['overhead_share']:.1f} % of physics (goal <= 30 %)")
+        print(f"  parts: {parts}")
+    return 0

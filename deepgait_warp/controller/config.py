@@ -1,0 +1,140 @@
+"""Config dataclasses of the gait-controller (GC) environment.
+
+Everything a training run or an evaluation can change lives here, with bounds in the
+field metadata (see ``deepgait_warp.config``). Load from a TOML table with
+``from_dict(ControllerEnvConfig, data, where="controller")``.
+
+Sections:
+
+- ``PlanConfig``: the built-in cyclic phase-plan generator (``phase_plan.py``).
+- ``RewardConfig``: the weights of Eq. (4) (paper, Table II caption) and the shape
+  parameters of each term (``rewards.py``, formulas in ``docs/controller.md``).
+- ``TerminationConfig``: attitude limit (``terminations.py``).
+- ``ResetConfig``: initial-state randomisation (``env.py``).
+- ``ObsScaleConfig``: fixed scales applied to observation terms (``observations.py``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from deepgait_warp.config import bounds
+from deepgait_warp.errors import UserInputError
+
+
+@dataclass
+class PlanConfig:
+    """Cyclic gait generator: one crawl (or trot) cycle moves every foot once."""
+
+    gait: str = field(default="crawl", metadata=bounds(choices=("crawl", "trot")))
+    # Walking direction relative to the initial base yaw, uniform in +-heading_range_rad.
+    heading_range_rad: float = field(default=3.14159, metadata=bounds(0.0, 3.14159))
+    # Step length per cycle (how far each foot and the base advance), uniform per plan.
+    step_length_min_m: float = field(default=0.0, metadata=bounds(0.0, 0.4))
+    step_length_max_m: float = field(default=0.12, metadata=bounds(0.0, 0.4))
+    # Turn per cycle (yaw of the nominal stance), uniform per plan.
+    turn_max_rad: float = field(default=0.1, metadata=bounds(0.0, 0.5))
+    # Durations, each phase drawn uniformly: swing phases and all-feet-stance phases.
+    swing_duration_min_s: float = field(default=0.35, metadata=bounds(0.05, 2.0))
+    swing_duration_max_s: float = field(default=0.6, metadata=bounds(0.05, 2.0))
+    stance_duration_min_s: float = field(default=0.15, metadata=bounds(0.02, 2.0))
+    stance_duration_max_s: float = field(default=0.3, metadata=bounds(0.02, 2.0))
+    # Uniform xy bias added to every target foothold (the excerpt's "[-0.1, 1.0]" read as +-0.1 m).
+    foothold_bias_m: float = field(default=0.1, metadata=bounds(0.0, 0.3))
+    # Nominal stance of the feet in the base's yaw frame (x, y of LF; mirrored for the others).
+    nominal_foot_x_m: float = field(default=0.34, metadata=bounds(0.1, 0.6))
+    nominal_foot_y_m: float = field(default=0.22, metadata=bounds(0.05, 0.5))
+    # Extra time the plan covers beyond the episode (so it never runs out).
+    margin_s: float = field(default=2.0, metadata=bounds(0.0, 60.0))
+
+    def check(self, where: str) -> None:
+        for lo, hi in (("step_length_min_m", "step_length_max_m"),
+                       ("swing_duration_min_s", "swing_duration_max_s"),
+                       ("stance_duration_min_s", "stance_duration_max_s")):
+            if getattr(self, lo) > getattr(self, hi):
+                raise UserInputError(f"{where}.{lo}: {getattr(self, lo)!r} exceeds {hi} "
+                                     f"({getattr(self, hi)!r}); expected {lo} <= {hi}")
+
+
+@dataclass
+class RewardConfig:
+    """Eq. (4) weights (Table II caption) and term shapes (see docs/controller.md)."""
+
+    w_e: float = field(default=2.0, metadata=bounds(0.0, 100.0))
+    w_tc: float = field(default=0.1, metadata=bounds(0.0, 100.0))
+    w_sw: float = field(default=0.01, metadata=bounds(0.0, 100.0))
+    w_sl: float = field(default=0.02, metadata=bounds(0.0, 100.0))
+    w_t: float = field(default=0.001, metadata=bounds(0.0, 100.0))
+    w_v: float = field(default=0.5, metadata=bounds(0.0, 100.0))
+    w_a: float = field(default=0.2, metadata=bounds(0.0, 100.0))
+    # b_k: foot within a vertical cylinder of this radius around its target (paper: 5 cm) ...
+    reach_radius_m: float = field(default=0.05, metadata=bounds(0.001, 1.0))
+    # ... and at most this far above / below it.
+    reach_half_height_m: float = field(default=0.05, metadata=bounds(0.001, 1.0))
+    # Constant share of r_e (paid every step alive; see rewards.py for why).
+    survival_share: float = field(default=0.5, metadata=bounds(0.0, 1.0))
+    # Length scale of the dense foothold term exp(-|e| / sigma).
+    foothold_sigma_m: float = field(default=0.15, metadata=bounds(0.001, 2.0))
+    # Saturation scale of r_v (m/s and rad/s): quadratic below, bounded by w_v above.
+    base_motion_sigma: float = field(default=2.0, metadata=bounds(0.01, 100.0))
+    # Slip counts only for feet grounded for at least this many consecutive updates.
+    slip_min_contact_updates: int = field(default=2, metadata=bounds(1, 100))
+    # Overall factor on the sum (keeps returns O(10) for the critic); 1.0 is the paper's sum.
+    scale: float = field(default=0.1, metadata=bounds(1e-4, 100.0))
+
+
+@dataclass
+class TerminationConfig:
+    max_tilt_rad: float = field(default=1.0471976, metadata=bounds(0.1, 3.14159))  # 60 deg
+
+
+@dataclass
+class ResetConfig:
+    # Spawn height: the lowest foot of the default stance this far above the ground.
+    spawn_clearance_m: float = field(default=0.02, metadata=bounds(0.0, 0.5))
+    yaw_range_rad: float = field(default=3.14159, metadata=bounds(0.0, 3.14159))
+    roll_pitch_range_rad: float = field(default=0.1, metadata=bounds(0.0, 0.5))
+    joint_noise_rad: float = field(default=0.1, metadata=bounds(0.0, 1.0))
+    # Test-time variations (paper Table III); 0 means the nominal figure.
+    base_mass_kg: float = field(default=0.0, metadata=bounds(0.0, 60.0))
+    shank_length_m: float = field(default=0.0, metadata=bounds(0.0, 0.6))
+    # Touchdowns in the first this many seconds of an episode (the drop onto the
+    # initial footholds) are not counted by the tracking metrics.
+    metrics_skip_s: float = field(default=0.3, metadata=bounds(0.0, 10.0))
+
+
+@dataclass
+class ObsScaleConfig:
+    lin_vel: float = field(default=1.0, metadata=bounds(0.0, 100.0))
+    ang_vel: float = field(default=0.25, metadata=bounds(0.0, 100.0))
+    joint_vel: float = field(default=0.05, metadata=bounds(0.0, 100.0))
+    foothold_error: float = field(default=2.0, metadata=bounds(0.0, 100.0))
+    clip: float = field(default=20.0, metadata=bounds(0.1, 1000.0))
+
+
+@dataclass
+class ControllerEnvConfig:
+    """The GC MDP: 100 Hz policy (4 PD steps of 2.5 ms), Eq. (3) obs, Eq. (4) reward."""
+
+    num_envs: int = field(default=64, metadata=bounds(1, 65536))
+    terrain: str = "flat_world"
+    terrain_seed: int = field(default=0, metadata=bounds(0, 2**31 - 1))
+    device: str = field(default="cpu", metadata=bounds(choices=("cpu", "cuda")))
+    episode_length_s: float = field(default=8.0, metadata=bounds(0.1, 600.0))
+    # q* = q_default + action_scale * clip(a, -clip_actions, clip_actions).
+    action_scale: float = field(default=0.5, metadata=bounds(0.01, 5.0))
+    clip_actions: float = field(default=4.0, metadata=bounds(0.1, 100.0))
+    plan: PlanConfig = field(default_factory=PlanConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    termination: TerminationConfig = field(default_factory=TerminationConfig)
+    reset: ResetConfig = field(default_factory=ResetConfig)
+    obs_scale: ObsScaleConfig = field(default_factory=ObsScaleConfig)
+
+    # Fixed by the paper: the policy runs at 100 Hz over a 400 Hz PD loop.
+    @property
+    def policy_dt_s(self) -> float:
+        return 0.01
+
+    @property
+    def max_episode_length(self) -> int:
+        return max(1, int(round(self.episode_length_s / self.policy_dt_s)))

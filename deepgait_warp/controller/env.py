@@ -1,0 +1,300 @@
+"""The gait-controller (GC) environment: an rsl-rl ``VecEnv`` over N simulated robots.
+
+Per policy step (100 Hz): actions a (N, 12) -> joint targets
+``q* = q_default + action_scale * clip(a, +-clip_actions)``, held for 4 PD steps of 2.5 ms
+(400 Hz) by the backend; then the state is read once, and rewards (Eq. 4), terminations
+and the observation (Eq. 3) are computed in torch over all robots. Finished robots are
+reset (pose, joints, a fresh phase plan) without touching the others.
+
+The backend is the physics: anything with ``num_envs``, ``device``,
+``default_joint_pos`` (12,), ``step_control(q* (N,12))``, ``read_state() -> RobotState``
+and ``reset(env_ids, base_pos (M,3), base_quat_wxyz (M,4), joint_pos (M,12),
+base_mass_kg=None)``. ``make_backend`` wraps the project's simulation core
+(``deepgait_warp.sim``) in it (``sim_backend.py``); tests pass small hand-made backends.
+
+Observation groups: "actor" and "critic" (the same 67 values, ``observations.OBS_LAYOUT``).
+extras: "time_outs" (N,) bool; "log": per-step means of each reward term and tracking
+metric; "episode": per finished episode, its mean per-step reward terms, length_s, fell,
+touchdown_hit (share of touchdowns within the 5 cm cylinder) and contact_agreement.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import torch
+from tensordict import TensorDict
+
+from deepgait_warp.controller.config import ControllerEnvConfig
+from deepgait_warp.controller.observations import RobotState, build_observation
+from deepgait_warp.controller.phase_plan import HeightFn, PhasePlan, generate_cyclic_plans
+from deepgait_warp.controller.rewards import TERMS, reach_flags, reward_terms, total_reward
+from deepgait_warp.controller.terminations import terminations
+from deepgait_warp.errors import UserInputError
+
+try:  # rsl-rl's abstract base; the env works without it too
+    from rsl_rl.env import VecEnv
+except ImportError:  # pragma: no cover
+    VecEnv = object
+
+METRICS = ("touchdowns", "touchdown_hits", "touchdown_err_sum", "agree_sum", "agree_count",
+           "swing_open_sum", "swing_count", "falls", "episodes", "sim_time_s", "stance_err_sum",
+           "stance_err_count")
+
+
+def quat_from_euler(roll: torch.Tensor, pitch: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
+    """(M, 4) w x y z quaternions of R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    cr, sr = torch.cos(roll / 2), torch.sin(roll / 2)
+    cp, sp = torch.cos(pitch / 2), torch.sin(pitch / 2)
+    cy, sy = torch.cos(yaw / 2), torch.sin(yaw / 2)
+    return torch.stack([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                        cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy], dim=1)
+
+
+def rot_from_quat(q: torch.Tensor) -> torch.Tensor:
+    """(M, 3, 3) rotation matrices of (M, 4) w x y z unit quaternions."""
+    w, x, y, z = q.unbind(1)
+    return torch.stack([
+        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+    ], dim=1).reshape(-1, 3, 3)
+
+
+def make_backend(cfg: ControllerEnvConfig, seed: int = 0):
+    """The physics for ``cfg``: the project's simulation core behind the controller's backend interface."""
+    mass, shank = cfg.reset.base_mass_kg or None, cfg.reset.shank_length_m or None
+    from deepgait_warp.controller.sim_backend import SimBackend
+
+    return SimBackend(cfg.terrain, cfg.num_envs, cfg.device, seed=seed, base_mass_kg=mass, shank_length_m=shank)
+
+
+class ControllerEnv(VecEnv):
+    num_actions = 12
+
+    def __init__(self, cfg: ControllerEnvConfig, backend=None, seed: int = 0,
+                 height_fn: HeightFn | None = None,
+                 pose_sampler: Callable[[torch.Generator, int], tuple[torch.Tensor, torch.Tensor]] | None = None):
+        """``height_fn``: ground height at xy (None: flat at z = 0). ``pose_sampler(gen, M)``:
+        (xy (M,2), yaw (M,)) standing spots (None: the origin)."""
+        self.cfg = cfg
+        self.backend = backend if backend is not None else make_backend(cfg, seed)
+        self.num_envs = n = int(self.backend.num_envs)
+        self.device = torch.device(self.backend.device)
+        self.max_episode_length = cfg.max_episode_length
+        self.dt = cfg.policy_dt_s
+        # Terrain helpers default to the backend's own (the sim core's terrain), if any.
+        self.height_fn = height_fn if height_fn is not None else getattr(self.backend, "height_at", None)
+        self.pose_sampler = pose_sampler if pose_sampler is not None else getattr(self.backend, "sample_poses", None)
+        self.foot_height_m = float(getattr(self.backend, "foot_point_height_m", 0.0))
+        self.gen = torch.Generator(device=self.device).manual_seed(int(seed))
+        dev = self.device
+        self.default_joint_pos = self.backend.default_joint_pos.to(dev).float()
+        self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=dev)
+        self.time_s = torch.zeros(n, device=dev)
+        self.prev_targets = self.default_joint_pos.expand(n, 12).clone()
+        self.contact_count = torch.zeros(n, 4, dtype=torch.long, device=dev)
+        self.ep_sums = {k: torch.zeros(n, device=dev) for k in TERMS}
+        self.ep_td = torch.zeros(n, device=dev)
+        self.ep_td_hit = torch.zeros(n, device=dev)
+        self.ep_agree = torch.zeros(n, device=dev)
+        self._metric_vec = torch.zeros(len(METRICS), dtype=torch.float64, device=dev)
+        # Default-stance feet (4, 3) in the base frame: from the backend if it knows them,
+        # else read off its initial state (robot 0 must then start in the default stance).
+        stance = getattr(self.backend, "stance_feet_b", None)
+        if stance is not None:
+            self._stance_feet_b = stance().to(dev).float()
+        else:
+            s0 = self.backend.read_state()
+            rel = s0.feet_w - s0.base_pos_w.unsqueeze(1)
+            self._stance_feet_b = torch.einsum("nji,nkj->nki", s0.base_rot_w, rel)[0].clone()
+        self.plan: PhasePlan | None = None
+        self.reset_idx(torch.arange(n, device=dev))
+        self.state = self.backend.read_state()
+        self.prev_feet = self.state.feet_w.clone()
+        self._refresh_targets()
+        self.obs = self._observe()
+
+    # -- rsl-rl VecEnv -----------------------------------------------------------------------
+    def get_observations(self) -> TensorDict:
+        return TensorDict({"actor": self.obs, "critic": self.obs}, batch_size=[self.num_envs], device=self.device)
+
+    def step(self, actions: torch.Tensor):
+        cfg = self.cfg
+        a = actions.to(self.device).float().clamp(-cfg.clip_actions, cfg.clip_actions)
+        q_target = self.default_joint_pos + cfg.action_scale * a
+        self.backend.step_control(q_target)
+        self.prev_targets = q_target
+        self.episode_length_buf += 1
+        self.time_s += self.dt
+        state = self.backend.read_state()
+        foot_vel = (state.feet_w - self.prev_feet) / self.dt
+        self.contact_count = torch.where(state.contacts, self.contact_count + 1, torch.zeros_like(self.contact_count))
+        _, targets, target_contacts, eta = self.plan.query(self.time_s)
+        terms = reward_terms(state, targets, target_contacts, foot_vel, self.contact_count, cfg.reward)
+        reward = total_reward(terms, cfg.reward)
+        flags = terminations(state, self.episode_length_buf, self.max_episode_length, cfg.termination)
+        log = self._track(state, targets, target_contacts, terms, flags)
+
+        done = flags["done"]
+        extras = {"time_outs": flags["time_out"], "log": log}
+        done_ids = done.nonzero().squeeze(1)
+        if done_ids.numel():
+            extras["episode"] = self._episode_summary(done_ids, flags)
+            self.reset_idx(done_ids)
+            state = self.backend.read_state()
+            self.state = state
+            self._refresh_targets()
+        else:
+            self.state = state
+            self.targets, self.target_contacts, self.eta = targets, target_contacts, eta
+        self.prev_feet = state.feet_w.clone()
+        self.obs = self._observe()
+        return self.get_observations(), reward, done, extras
+
+    # -- resets ------------------------------------------------------------------------------
+    def reset_idx(self, env_ids: torch.Tensor) -> None:
+        """Reset robots ``env_ids`` (pose, joints, plan, buffers); the others are untouched."""
+        m = int(env_ids.numel())
+        if m == 0:
+            return
+        rc, dev, g = self.cfg.reset, self.device, self.gen
+
+        def uni(r: float, *shape: int) -> torch.Tensor:
+            return (2.0 * torch.rand(*shape, device=dev, generator=g) - 1.0) * r
+
+        if self.pose_sampler is not None:
+            xy, yaw = self.pose_sampler(g, m)
+            xy, yaw = xy.to(dev).float(), yaw.to(dev).float()
+        else:
+            xy = torch.zeros(m, 2, device=dev)
+            yaw = uni(rc.yaw_range_rad, m)
+        roll, pitch = uni(rc.roll_pitch_range_rad, m), uni(rc.roll_pitch_range_rad, m)
+        quat = quat_from_euler(roll, pitch, yaw)
+        joints = self.default_joint_pos + uni(rc.joint_noise_rad, m, 12)
+        # Initial footholds: the default-stance feet under the spawned (yawed) base, on the ground.
+        c, s = torch.cos(yaw).unsqueeze(1), torch.sin(yaw).unsqueeze(1)
+        fb = self._stance_feet_b.unsqueeze(0)
+        feet_xy = xy.unsqueeze(1) + torch.stack([c * fb[..., 0] - s * fb[..., 1], s * fb[..., 0] + c * fb[..., 1]], -1)
+        ground = self._ground(feet_xy)                                          # (M, 4)
+        feet = torch.cat([feet_xy, (ground + self.foot_height_m).unsqueeze(-1)], -1)
+        # Spawn height: every default-stance foot of the tilted base above the ground under
+        # it by spawn_clearance_m, plus a margin for the joint noise (0.3 m lever).
+        feet_z = torch.einsum("mj,kj->mk", rot_from_quat(quat)[:, 2, :], self._stance_feet_b)
+        z = ((ground - feet_z).max(1).values + self.foot_height_m + rc.spawn_clearance_m
+             + 0.3 * math.sin(rc.joint_noise_rad))
+        self.backend.reset(env_ids, torch.cat([xy, z.unsqueeze(1)], 1), quat, joints)
+        plan = generate_cyclic_plans(self.cfg.plan, feet, xy, yaw, self.cfg.episode_length_s, g, self.height_fn,
+                                     self.foot_height_m)
+        if self.plan is None:
+            self.plan = plan
+        else:
+            self.plan.assign(env_ids, plan)
+
+        self.episode_length_buf[env_ids] = 0
+        self.time_s[env_ids] = 0.0
+        self.prev_targets[env_ids] = joints
+        self.contact_count[env_ids] = 0
+        for v in self.ep_sums.values():
+            v[env_ids] = 0.0
+        self.ep_td[env_ids] = 0.0
+        self.ep_td_hit[env_ids] = 0.0
+        self.ep_agree[env_ids] = 0.0
+
+    def set_plans(self, plan: PhasePlan, env_ids: torch.Tensor | None = None) -> None:
+        """Track an external plan (e.g. from ``plan_from_support_phases``) from now on."""
+        ids = torch.arange(self.num_envs, device=self.device) if env_ids is None else env_ids
+        self.plan.assign(ids, plan)
+        self.time_s[ids] = 0.0
+        self._refresh_targets()
+        self.obs = self._observe()
+
+    def set_support_phases(self, phases, env_ids: torch.Tensor | None = None) -> None:
+        """Track a sequence of batched ``SupportPhase`` (contact points on the terrain) from now on."""
+        from deepgait_warp.controller.phase_plan import plan_from_support_phases
+
+        self.set_plans(plan_from_support_phases(phases, self.device, self.foot_height_m), env_ids)
+
+    # -- internals ---------------------------------------------------------------------------
+    def _ground(self, xy: torch.Tensor) -> torch.Tensor:
+        if self.height_fn is None:
+            return torch.zeros(xy.shape[:-1], device=self.device)
+        return self.height_fn(xy.reshape(-1, 2)).reshape(xy.shape[:-1]).to(self.device, torch.float32)
+
+    def _refresh_targets(self) -> None:
+        _, self.targets, self.target_contacts, self.eta = self.plan.query(self.time_s)
+
+    def _observe(self) -> torch.Tensor:
+        return build_observation(self.state, self.targets, self.target_contacts, self.eta, self.prev_targets,
+                                 self.default_joint_pos, self.cfg.obs_scale)
+
+    def _track(self, state: RobotState, targets, target_contacts, terms, flags) -> dict:
+        """Update episode and global tracking metrics; return the per-step log."""
+        cfg = self.cfg
+        err = targets - state.feet_w
+        hit = reach_flags(err, cfg.reward)
+        counted = (self.time_s >= cfg.reset.metrics_skip_s).unsqueeze(1)
+        touchdown = (self.contact_count == 1) & counted
+        agree_k = state.contacts == target_contacts
+        agree = agree_k.float().mean(1)
+        stance = target_contacts & state.contacts
+        swing_target = ~target_contacts
+        xy_err = err[..., :2].norm(dim=-1)
+        term_stack = torch.stack([terms[k] for k in TERMS])
+        for i, k in enumerate(TERMS):
+            self.ep_sums[k] += term_stack[i]
+        td_hit = touchdown & hit
+        self.ep_td += touchdown.sum(1)
+        self.ep_td_hit += td_hit.sum(1)
+        self.ep_agree += agree
+        # All global sums in one vector add (METRICS order).
+        per_env = torch.stack([
+            touchdown.sum(1).float(), td_hit.sum(1).float(), (xy_err * touchdown).sum(1), agree,
+            torch.ones_like(agree), (swing_target & ~state.contacts).sum(1).float(), swing_target.sum(1).float(),
+            flags["terminated"].float(), flags["done"].float(), torch.full_like(agree, self.dt),
+            (xy_err * stance).sum(1), stance.sum(1).float()])
+        self._metric_vec += per_env.sum(1).double()
+        means = term_stack.mean(1)
+        log = {f"/reward/{k}": means[i] for i, k in enumerate(TERMS)}
+        log["/track/contact_agreement"] = agree.mean()
+        log["/track/terminated"] = flags["terminated"].float().mean()
+        return log
+
+    def _episode_summary(self, ids: torch.Tensor, flags: dict) -> dict[str, torch.Tensor]:
+        steps = self.episode_length_buf[ids].float().clamp(min=1)
+        out = {f"{k}_per_step": self.ep_sums[k][ids] / steps for k in TERMS}
+        out["length_s"] = steps * self.dt
+        out["fell"] = flags["terminated"][ids].float()
+        out["contact_agreement"] = self.ep_agree[ids] / steps
+        td = self.ep_td[ids]
+        has = td > 0
+        if has.any():
+            out["touchdown_hit"] = self.ep_td_hit[ids][has] / td[has]
+        return out
+
+    def tracking_summary(self) -> dict[str, float]:
+        """The evaluation metrics accumulated since construction (or ``reset_metrics``)."""
+        m = dict(zip(METRICS, self._metric_vec.tolist()))
+        minutes = m["sim_time_s"] / 60.0
+        return {
+            "touchdowns": int(m["touchdowns"]),
+            "footholds_reached_share": m["touchdown_hits"] / m["touchdowns"] if m["touchdowns"] else float("nan"),
+            "touchdown_error_m": m["touchdown_err_sum"] / m["touchdowns"] if m["touchdowns"] else float("nan"),
+            "stance_foothold_error_m": (m["stance_err_sum"] / m["stance_err_count"]
+                                        if m["stance_err_count"] else float("nan")),
+            "contact_schedule_agreement": m["agree_sum"] / m["agree_count"] if m["agree_count"] else float("nan"),
+            "swing_agreement": m["swing_open_sum"] / m["swing_count"] if m["swing_count"] else float("nan"),
+            "falls_per_minute": m["falls"] / minutes if minutes else float("nan"),
+            "falls": int(m["falls"]),
+            "sim_time_s": m["sim_time_s"],
+        }
+
+    @property
+    def metrics(self) -> dict[str, float]:
+        """The raw global sums (METRICS names)."""
+        return dict(zip(METRICS, self._metric_vec.tolist()))
+
+    def reset_metrics(self) -> None:
+        self._metric_vec.zero_()
+

@@ -1,0 +1,95 @@
+"""The controller's physics through the project's simulation core (``deepgait_warp.sim.Sim``).
+
+Adapts ``Sim`` (float64 properties, world-frame spawn poses on the terrain) to the
+backend interface ``ControllerEnv`` drives (see ``env.py``). Reported foot points are
+the foot-sphere centres, so a resting foot reads ``foot_point_height_m`` = 0.031 m
+(the sphere radius) above the ground.
+
+"Non-foot body touching the terrain" is read from ``Sim.body_contact`` without the
+shin-tube geoms: the tube belongs to the foot's own body (ADAPTER) and brushes the
+ground when a loaded foot sinks a little into it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from deepgait_warp.controller.observations import RobotState
+from deepgait_warp.robot.anymal_b import ANYMAL_B
+from deepgait_warp.robot.kinematics import forward_kinematics
+from deepgait_warp.robot.model import NON_FOOT_GEOMS
+
+
+POSE_POOL = 4096
+
+
+class SimBackend:
+    foot_point_height_m = ANYMAL_B.foot_radius_m
+
+    def __init__(self, terrain: str, num_envs: int, device: str = "cpu", seed: int = 0,
+                 base_mass_kg: float | None = None, shank_length_m: float | None = None):
+        from deepgait_warp.sim import Sim
+
+        backend = "mujoco_c" if device == "cpu" else "mujoco_warp"
+        self.sim = Sim(terrain, num_envs=num_envs, backend=backend, device=device, seed=seed,
+                       base_mass_kg=base_mass_kg, shank_length_m=shank_length_m)
+        self.terrain = self.sim.terrain
+        self.num_envs = self.sim.num_envs
+        self.device = torch.device(self.sim.device)
+        self.default_joint_pos = self.sim.default_joint_pos[0].float()
+        keep = [i for i, g in enumerate(NON_FOOT_GEOMS) if not g.endswith("_tube")]
+        self._body_cols = torch.tensor(keep, device=self.device)
+        self._raster = self.terrain.raster(0.04)
+        self._rng = np.random.default_rng(seed)
+        self._pool = None
+
+    def stance_feet_b(self) -> torch.Tensor:
+        """(4, 3) foot-sphere centres of the default stance in the base frame."""
+        q = self.sim.default_joint_pos[:1]
+        return forward_kinematics(q, self.sim.shank_length_m[:1])[0].float()
+
+    def step_control(self, joint_targets: torch.Tensor) -> None:
+        self.sim.step_control(joint_targets.to(self.sim.dtype))
+
+    def read_state(self) -> RobotState:
+        s = self.sim
+        rot = s.base_rotmat_w                       # computed once (the Sim's properties recompute it)
+        q = s.joint_pos
+        feet_b = forward_kinematics(q, s.shank_length_m)
+        pos = s.base_pos_w
+        f = lambda x: x.float()  # noqa: E731
+        return RobotState(
+            base_pos_w=f(pos), base_rot_w=f(rot), lin_vel_b=f(torch.einsum("nji,nj->ni", rot, s.base_lin_vel_w)),
+            ang_vel_b=f(s.base_ang_vel_b), joint_pos=f(q), joint_vel=f(s.joint_vel),
+            feet_w=f(pos[:, None, :] + torch.einsum("nij,nkj->nki", rot, feet_b)),
+            contacts=s.foot_contact.clone(), joint_torque=f(s.joint_torque),
+            base_collision=s.body_contact[:, self._body_cols].any(dim=1),
+        )
+
+    def reset(self, env_ids: torch.Tensor, base_pos: torch.Tensor, base_quat_wxyz: torch.Tensor,
+              joint_pos: torch.Tensor, base_mass_kg: torch.Tensor | None = None) -> None:
+        if env_ids.numel() == 0:
+            return
+        self.sim.reset(env_ids, base_position=base_pos, base_quat=base_quat_wxyz, joint_positions=joint_pos,
+                       base_mass_kg=base_mass_kg)
+
+    # -- terrain helpers for the environment -------------------------------------------------
+    def height_at(self, xy: torch.Tensor) -> torch.Tensor:
+        """Ground height (raster, 4 cm) at world xy (M, 2)."""
+        if getattr(self.terrain, "is_plane", False):
+            return torch.zeros(xy.shape[0], device=xy.device)
+        h = self._raster.height_at(xy.detach().cpu().double().numpy())
+        return torch.as_tensor(h, dtype=torch.float32, device=xy.device)
+
+    def sample_poses(self, generator: torch.Generator, m: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """m standing spots (xy (m,2), yaw (m,)) on the terrain, drawn from a pool.
+
+        The terrain's rejection sampler costs ~10 ms per call whatever m is; resets happen
+        on most steps, so a pool of POSE_POOL valid poses is drawn once and indexed."""
+        if self._pool is None:
+            pos, yaw = self.terrain.sample_standing_poses(self._rng, POSE_POOL)
+            self._pool = (torch.as_tensor(pos[:, :2], dtype=torch.float32, device=self.device),
+                          torch.as_tensor(yaw, dtype=torch.float32, device=self.device))
+        idx = torch.randint(0, POSE_POOL, (m,), device=self.device, generator=generator)
+        return self._pool[0][idx], self._pool[1][idx]

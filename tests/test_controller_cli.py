@@ -1,0 +1,97 @@
+"""The controller's CLI: bad input exits 2 with one line; a tiny train -> ONNX parity -> eval."""
+
+import json
+
+import pytest
+import torch
+
+from deepgait_warp.cli import main
+
+
+@pytest.mark.parametrize("argv", [
+    ["train", "controller", "--run-dir", "X"],                                   # --iterations missing
+    ["train", "controller", "--iterations", "0", "--run-dir", "X"],
+    ["train", "controller", "--iterations", "two", "--run-dir", "X"],
+    ["train", "controller", "--iterations", "1", "--run-dir", "X", "--num-envs", "0"],
+    ["train", "controller", "--iterations", "1", "--run-dir", "X", "--terrain", "moon"],
+    ["train", "controller", "--iterations", "1", "--run-dir", "X", "--device", "tpu"],
+    ["train", "controller", "--iterations", "1", "--run-dir", "X", "--seed", "-3"],
+    ["train", "controller", "--iterations", "1", "--run-dir", "X", "--config", "/nonexistent.toml"],
+    ["eval", "controller", "--episodes", "0"],
+    ["eval", "controller", "--policy", "/nonexistent.pt"],
+    ["eval", "controller", "--terrain", "moon"],
+    ["eval", "controller", "--zero-policy", "--policy", "x.pt"],
+    ["bench", "controller", "--num-envs", "-1"],
+    ["bench", "controller", "--steps", "many"],
+    ["bench", "controller", "--terrain", "moon"],
+])
+def test_bad_input_exits_2_with_one_line(argv, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("deepgait: error:")
+
+
+def test_bad_config_file_and_run_dir(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[controller]\nepisode_length_s = -1.0\n")
+    assert main(["train", "controller", "--iterations", "1", "--run-dir", str(tmp_path / "r"), "--config", str(bad)]) == 2
+    assert "controller.episode_length_s" in capsys.readouterr().err
+    bad.write_text("[controller]\nfrobnicate = 1\n")
+    assert main(["train", "controller", "--iterations", "1", "--run-dir", str(tmp_path / "r"), "--config", str(bad)]) == 2
+    bad.write_text("not toml [")
+    assert main(["train", "controller", "--iterations", "1", "--run-dir", str(tmp_path / "r"), "--config", str(bad)]) == 2
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    assert main(["train", "controller", "--iterations", "1", "--run-dir", str(afile)]) == 2
+    notpolicy = tmp_path / "p.pt"
+    notpolicy.write_text("garbage")
+    assert main(["eval", "controller", "--policy", str(notpolicy)]) == 2
+
+
+def test_tiny_training_run_onnx_parity_resume_and_eval(tmp_path, capsys):
+    from deepgait_warp.controller.config import ControllerEnvConfig
+    from deepgait_warp.controller.env import ControllerEnv
+    from deepgait_warp.learning import load_policy
+
+    run = tmp_path / "run"
+    common = ["--num-envs", "4", "--steps-per-env", "8", "--run-dir", str(run)]
+    assert main(["train", "controller", "--iterations", "1", *common]) == 0
+    assert (run / "policy.onnx").is_file() and (run / "config.toml").is_file()
+    assert main(["train", "controller", "--iterations", "1", *common]) == 2          # exists, no --resume
+    assert main(["train", "controller", "--iterations", "2", "--resume", *common]) == 0
+    ckpt = sorted((run / "checkpoints").glob("*.pt"))[-1]
+
+    env = ControllerEnv(ControllerEnvConfig(num_envs=4), seed=1)
+    for _ in range(5):
+        env.step(0.3 * torch.randn(4, 12))
+    obs = env.get_observations()
+    a_pt = load_policy(ckpt)(obs)
+    a_onnx = load_policy(run / "policy.onnx")(obs)
+    assert a_pt.shape == (4, 12)
+    assert torch.allclose(a_pt, a_onnx, atol=1e-5)
+
+    capsys.readouterr()
+    assert main(["eval", "controller", "--policy", str(run / "policy.onnx"), "--episodes", "2", "--num-envs", "2",
+                 "--json", "--config", str(_short_episodes(tmp_path))]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["episodes"] >= 2 and 0.0 <= out["contact_schedule_agreement"] <= 1.0
+
+
+def _short_episodes(tmp_path):
+    p = tmp_path / "short.toml"
+    p.write_text("[controller]\nepisode_length_s = 0.3\n")
+    return p
+
+
+def test_shipped_policy_evaluates_and_bench_runs(tmp_path, capsys):
+    from deepgait_warp.controller.evaluate import SHIPPED_POLICY
+
+    assert SHIPPED_POLICY.is_file() and SHIPPED_POLICY.with_suffix(".onnx").is_file()
+    assert main(["eval", "controller", "--episodes", "2", "--num-envs", "2", "--json",
+                 "--config", str(_short_episodes(tmp_path))]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["policy"].endswith("controller_flat_world.pt") and out["episodes"] >= 2
+    assert main(["bench", "controller", "--num-envs", "4", "--steps", "5", "--json"]) == 0
+    bench = json.loads(capsys.readouterr().out)
+    assert bench["physics_step_ms"] > 0 and "observations" in bench["parts_ms"]
