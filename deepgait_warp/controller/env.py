@@ -31,7 +31,6 @@ from deepgait_warp.controller.observations import RobotState, build_observation
 from deepgait_warp.controller.phase_plan import HeightFn, PhasePlan, generate_cyclic_plans
 from deepgait_warp.controller.rewards import TERMS, reach_flags, reward_terms, total_reward
 from deepgait_warp.controller.terminations import terminations
-from deepgait_warp.errors import UserInputError
 
 try:  # rsl-rl's abstract base; the env works without it too
     from rsl_rl.env import VecEnv

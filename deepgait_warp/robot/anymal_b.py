@@ -12,7 +12,7 @@ Other legs are the LF figures with sign flips: RF negates y, LH negates x, RH bo
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 LEG_NAMES = ("LF", "RF", "LH", "RH")
 JOINT_KINDS = ("HAA", "HFE", "KFE")

@@ -28,7 +28,6 @@ Base mass: the base inertia scales with the mass (same shape).
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np

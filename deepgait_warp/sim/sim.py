@@ -18,7 +18,6 @@ import torch
 
 from deepgait_warp.config import validate
 from deepgait_warp.errors import UserInputError
-from deepgait_warp.robot.anymal_b import ANYMAL_B
 from deepgait_warp.robot.kinematics import default_stance, nominal_stance_height_m
 from deepgait_warp.sim import sensing
 from deepgait_warp.sim.backends import make_backend

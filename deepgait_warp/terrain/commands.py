@@ -2,24 +2,17 @@
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 from deepgait_warp.config import dump_toml
 from deepgait_warp.errors import UserInputError
+from deepgait_warp.cli_types import int_at_least
 from deepgait_warp.io_utils import atomic_write_bytes, atomic_write_text
 
 DEFAULT_OUT_DIR = "out/terrain"
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--seed: {text!r} is not an integer; expected an integer >= 0") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"--seed: {value} is negative; expected an integer >= 0")
-    return value
+_seed = int_at_least(0, "--seed")
 
 
 def register(subparsers) -> None:

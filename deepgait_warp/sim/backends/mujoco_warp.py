@@ -19,7 +19,6 @@ from __future__ import annotations
 import dataclasses
 import time
 
-import mujoco
 import numpy as np
 import torch
 import warp as wp

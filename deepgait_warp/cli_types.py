@@ -1,0 +1,20 @@
+"""argparse value types shared by every command, with messages that say what is allowed."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def int_at_least(low: int, flag: str):
+    """An argparse ``type=`` accepting integers >= ``low``; ``flag`` names the option in messages."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag}: {text!r} is not an integer; expected an integer >= {low}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{flag}: {value} is out of range; expected an integer >= {low}")
+        return value
+
+    return parse
