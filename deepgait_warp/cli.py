@@ -27,7 +27,12 @@ from deepgait_warp.errors import UserInputError
 # Modules that contribute commands through the hooks described above.
 COMMAND_MODULES = [
     "deepgait_warp.terrain.commands",
+    "deepgait_warp.sim.commands",
+    "deepgait_warp.feasibility.commands",
     "deepgait_warp.learning.commands",
+    "deepgait_warp.planner.commands",
+    "deepgait_warp.controller.commands",
+    "deepgait_warp.demo",
 ]
 
 

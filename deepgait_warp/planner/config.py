@@ -1,0 +1,136 @@
+"""Default configuration of the gait-planner environment (one dataclass tree, TOML-loadable).
+
+Every range below is inclusive and documented in ``docs/planner.md``. Load overrides with
+``deepgait_warp.config.from_dict(PlannerEnvConfig, data, where="planner")``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from deepgait_warp.config import bounds
+from deepgait_warp.errors import UserInputError
+
+
+def _check_range(where: str, name: str, rng: tuple[float, float]) -> None:
+    if not rng[0] < rng[1]:
+        raise UserInputError(f"{where}.{name}: lower bound {rng[0]} must be below upper bound {rng[1]}; expected [low, high]")
+
+
+@dataclass
+class ActionConfig:
+    """How the 24 action numbers (26 with two-contact phases) decode into the proposed next support phase."""
+
+    # Contact configurations: 4 feet or one of the four 3-feet ones; two 2-feet (trot) pairs optional.
+    allow_two_contact: bool = False
+    # A 3 -> 3 proposal with a different swing foot (one foot lands as another lifts) leaves two
+    # common feet at the switch, which the LP almost never accepts; when False it is decoded as
+    # 3 -> 4 (the swinging foot lands), so every configuration choice has a feasible reading.
+    allow_three_to_three: bool = False
+    # Touch-down foot placement: step from the foot's last position, in the current base yaw frame.
+    foot_step_x_range_m: tuple[float, float] = field(default=(-0.1, 0.3), metadata=bounds(-1.0, 1.0))
+    foot_step_y_range_m: tuple[float, float] = field(default=(-0.1, 0.1), metadata=bounds(-1.0, 1.0))
+    # Base xy: offset from the centroid of the proposed stance feet, in the new base yaw frame.
+    base_offset_x_range_m: tuple[float, float] = field(default=(-0.08, 0.08), metadata=bounds(-1.0, 1.0))
+    base_offset_y_range_m: tuple[float, float] = field(default=(-0.06, 0.06), metadata=bounds(-1.0, 1.0))
+    # Change of base yaw.
+    base_dyaw_range_rad: tuple[float, float] = field(default=(-0.3, 0.3), metadata=bounds(-math.pi, math.pi))
+    # Base height: offset from the middle of the stance feet's reach range in z (0.43 m above flat ground).
+    base_height_range_m: tuple[float, float] = field(default=(-0.06, 0.06), metadata=bounds(-0.3, 0.3))
+    roll_pitch_max_rad: float = field(default=0.1, metadata=bounds(0.0, 0.5))
+    # Base velocity at the phase instant, in the new base yaw frame.
+    velocity_x_range_m_s: tuple[float, float] = field(default=(-0.4, 0.4), metadata=bounds(-3.0, 3.0))
+    velocity_y_range_m_s: tuple[float, float] = field(default=(-0.25, 0.25), metadata=bounds(-3.0, 3.0))
+    velocity_z_range_m_s: tuple[float, float] = field(default=(-0.15, 0.15), metadata=bounds(-3.0, 3.0))
+    # Timing variables of the proposed phase.
+    t_elapsed_range_s: tuple[float, float] = field(default=(0.2, 1.0), metadata=bounds(0.05, 5.0))
+    t_switch_range_s: tuple[float, float] = field(default=(0.2, 1.0), metadata=bounds(0.05, 5.0))
+
+    def check(self, where: str) -> None:
+        for name in ("foot_step_x_range_m", "foot_step_y_range_m", "base_offset_x_range_m",
+                     "base_offset_y_range_m", "base_dyaw_range_rad", "base_height_range_m",
+                     "velocity_x_range_m_s", "velocity_y_range_m_s", "velocity_z_range_m_s",
+                     "t_elapsed_range_s", "t_switch_range_s"):
+            _check_range(where, name, getattr(self, name))
+
+
+@dataclass
+class RewardConfig:
+    """Weights of the reward terms (all non-negative; the sign is in the formula, see docs/planner.md)."""
+
+    progress: float = field(default=8.0, metadata=bounds(0.0, 100.0))          # per metre closer to the goal
+    success: float = field(default=10.0, metadata=bounds(0.0, 1000.0))         # once, on reaching the goal
+    infeasible: float = field(default=5.0, metadata=bounds(0.0, 1000.0))       # once, on an infeasible proposal
+    solver_failed: float = field(default=5.0, metadata=bounds(0.0, 1000.0))    # once, on a solver failure
+    foothold_edge: float = field(default=10.0, metadata=bounds(0.0, 1000.0))   # per metre of height spread under a landing foot
+    foothold_gap: float = field(default=2.0, metadata=bounds(0.0, 1000.0))     # per landing foot over a gap
+    heading: float = field(default=0.05, metadata=bounds(0.0, 100.0))          # per rad of base yaw away from the goal
+    time: float = field(default=0.05, metadata=bounds(0.0, 100.0))             # per second of proposed phase time
+    alive: float = field(default=0.0, metadata=bounds(-10.0, 10.0))            # per phase (a constant; 0 by default)
+    # Foothold quality probe: heights on a ring of this radius around the foot, compared to its centre.
+    ring_radius_m: float = field(default=0.05, metadata=bounds(0.0, 0.3))
+    edge_tolerance_m: float = field(default=0.01, metadata=bounds(0.0, 0.5))
+
+
+@dataclass
+class EpisodeConfig:
+    """Initial states, goals and episode ends (paper Sec. IV.B)."""
+
+    max_phases: int = field(default=50, metadata=bounds(1, 10000))
+    success_radius_m: float = field(default=0.5, metadata=bounds(0.01, 10.0))
+    goal_distance_range_m: tuple[float, float] = field(default=(1.0, 2.0), metadata=bounds(0.0, 100.0))
+    attitude_bounds_rad: tuple[float, float, float] = field(default=(0.1, 0.1, math.pi / 4), metadata=bounds(0.0, math.pi))
+    foot_box_m: float = field(default=0.1, metadata=bounds(0.0, 0.5))
+    nominal_base_height_m: float = field(default=0.47, metadata=bounds(0.2, 0.8))
+    # A foot whose ground lies this far below the base's ground is over a gap.
+    gap_depth_m: float = field(default=0.2, metadata=bounds(0.01, 5.0))
+    # Regions (names in Terrain.regions) to draw starts and goals from; "" means anywhere.
+    start_region: str = ""
+    goal_region: str = ""
+    # With "x" or "y": the goal must lie further along that world axis than the start.
+    course_axis: str = field(default="", metadata=bounds(choices=("", "x", "y")))
+    # Standing poses drawn once per environment object, from which starts and goals are picked.
+    pose_pool_size: int = field(default=8192, metadata=bounds(16, 1_000_000))
+
+    def check(self, where: str) -> None:
+        _check_range(where, "goal_distance_range_m", self.goal_distance_range_m)
+
+
+@dataclass
+class PlannerEnvConfig:
+    """The gait-planner MDP (paper Sec. III.A): state = support phase + goal + terrain."""
+
+    terrain: str = field(default="flat_world", metadata=bounds(choices=("flat_world", "random_stairs", "temple_ascent")))
+    num_envs: int = field(default=256, metadata=bounds(1, 1_000_000))
+    seed: int = field(default=0, metadata=bounds(0, 2**31 - 1))          # starts, goals, initial states
+    terrain_seed: int = field(default=0, metadata=bounds(0, 2**31 - 1))  # the terrain layout
+    device: str = "cpu"
+    friction: float = field(default=0.7, metadata=bounds(0.05, 2.0))
+    # "lp": the CROC-style LP of deepgait_warp.feasibility; "static": a quasi-static stand-in (planner/static_check.py).
+    feasibility: str = field(default="lp", metadata=bounds(choices=("lp", "static")))
+    heightmap_clip_m: float = field(default=1.0, metadata=bounds(0.1, 10.0))
+    goal_distance_clip_m: float = field(default=5.0, metadata=bounds(0.1, 100.0))
+    action: ActionConfig = field(default_factory=ActionConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    episode: EpisodeConfig = field(default_factory=EpisodeConfig)
+
+
+# Per-terrain defaults applied by ``default_config(terrain)`` (starts and goals as in the paper).
+TERRAIN_DEFAULTS: dict[str, dict] = {
+    "flat_world": {},
+    "random_stairs": {},
+    # A course along +x: goals further along it than the start.
+    "temple_ascent": {"episode": {"course_axis": "x"}},
+}
+
+
+def default_config(terrain: str = "flat_world", **overrides) -> PlannerEnvConfig:
+    """The default config for ``terrain`` with top-level ``overrides`` (e.g. num_envs=64)."""
+    from deepgait_warp.config import from_dict
+
+    data: dict = {"terrain": terrain}
+    for key, value in TERRAIN_DEFAULTS.get(terrain, {}).items():
+        data[key] = dict(value)
+    data.update(overrides)
+    return from_dict(PlannerEnvConfig, data, where="planner")

@@ -1,0 +1,90 @@
+"""Planner evaluation: the ESR (paper Sec. IV.B) and how the other episodes ended.
+
+``evaluate_policy`` runs ``episodes`` environments side by side, each for exactly one episode
+(deterministic actions: the Gaussian's mean), and counts how each first episode ended:
+success (base within ``success_radius_m`` of the goal), infeasible proposal, solver failure,
+or time-out after ``max_phases`` phases.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import torch
+
+from deepgait_warp.config import from_dict, to_dict
+from deepgait_warp.planner.config import PlannerEnvConfig, default_config
+
+
+def env_config_for(meta: dict | None, terrain: str, num_envs: int, seed: int, **overrides) -> PlannerEnvConfig:
+    """The policy's training env config (from its meta) moved onto ``terrain``/``seed``."""
+    env_cfg = (meta or {}).get("env_config")
+    if not env_cfg:
+        return default_config(terrain, num_envs=num_envs, seed=seed, **overrides)
+    data = to_dict(default_config(terrain))
+    trained = dict(env_cfg)
+    for key in ("action", "reward", "friction", "heightmap_clip_m", "goal_distance_clip_m"):
+        if key in trained:
+            data[key] = trained[key]
+    if trained.get("terrain") == terrain and "episode" in trained:
+        data["episode"] = trained["episode"]
+    if trained.get("terrain") == terrain and "terrain_seed" in trained:
+        data["terrain_seed"] = trained["terrain_seed"]
+    data.update(num_envs=num_envs, seed=seed, **overrides)
+    return from_dict(PlannerEnvConfig, data, where="planner")
+
+
+@torch.no_grad()
+def evaluate_policy(policy, cfg: PlannerEnvConfig, env=None) -> dict:
+    from deepgait_warp.planner.env import PlannerEnv
+
+    t0 = time.perf_counter()
+    env = env or PlannerEnv(cfg)
+    n = env.num_envs
+    finished = torch.zeros(n, dtype=torch.bool)
+    success = torch.zeros(n, dtype=torch.bool)
+    infeasible = torch.zeros(n, dtype=torch.bool)
+    solver = torch.zeros(n, dtype=torch.bool)
+    timeout = torch.zeros(n, dtype=torch.bool)
+    phases = torch.zeros(n)
+    obs = env.get_observations()
+    for _ in range(env.max_episode_length + 1):
+        obs, _, dones, _ = env.step(policy(obs))
+        info = env.last_info
+        new = dones.bool().cpu() & ~finished
+        success |= new & info["reached"].cpu()
+        infeasible |= new & (info["status"].cpu() == 1)
+        solver |= new & (info["status"].cpu() == 2)
+        timeout |= new & info["time_outs"].cpu()
+        phases = torch.where(new, info["episode_length"].cpu().float(), phases)
+        finished |= new
+        if finished.all():
+            break
+    k = max(int(success.sum()), 1)
+    return {
+        "terrain": cfg.terrain,
+        "episodes": n,
+        "seed": cfg.seed,
+        "feasibility": cfg.feasibility,
+        "esr": float(success.float().mean()),
+        "mean_phases_to_goal": float(phases[success].sum() / k) if success.any() else None,
+        "infeasible_rate": float(infeasible.float().mean()),
+        "solver_failed_rate": float(solver.float().mean()),
+        "time_out_rate": float(timeout.float().mean()),
+        "wall_s": time.perf_counter() - t0,
+    }
+
+
+def format_report(result: dict, policy_path: Path | str) -> str:
+    mp = result["mean_phases_to_goal"]
+    return (
+        f"planner eval on {result['terrain']} ({result['episodes']} episodes, seed {result['seed']}, "
+        f"{result['feasibility']} transitions) with {policy_path}:\n"
+        f"  ESR                  {100 * result['esr']:.1f} %\n"
+        f"  mean phases to goal  {'-' if mp is None else f'{mp:.1f}'}\n"
+        f"  infeasible endings   {100 * result['infeasible_rate']:.1f} %\n"
+        f"  solver failures      {100 * result['solver_failed_rate']:.1f} %\n"
+        f"  time-outs            {100 * result['time_out_rate']:.1f} %\n"
+        f"  wall time            {result['wall_s']:.1f} s"
+    )

@@ -1,0 +1,171 @@
+"""Planner env: hand-made steps (accept, infeasible end, success, time-out, batched resets)."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from deepgait_warp.planner.actions import CONTACT_TABLE, action_dim, decode_actions, encode_example
+from deepgait_warp.planner.config import default_config
+from deepgait_warp.planner.env import PlannerEnv
+from deepgait_warp.planner.transition import INFEASIBLE, TransitionCheck
+
+
+def _lp_available() -> bool:
+    try:
+        import deepgait_warp.feasibility  # noqa: F401
+        return True
+    except ImportError:
+        return False
+
+
+MODES = ["static"] + (["lp"] if _lp_available() else [])
+
+
+def make(n=8, feasibility="static", terrain="flat_world", **kw):
+    return PlannerEnv(default_config(terrain, num_envs=n, seed=3, feasibility=feasibility, **kw))
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_feasible_proposal_becomes_the_state(mode):
+    env = make(feasibility=mode)
+    a = encode_example(env.cfg.action, 0, n=env.num_envs)
+    proposal, _ = decode_actions(a, env.phase, env.view.height_at, env.cfg.action)
+    obs, rew, dones, extras = env.step(a)
+    assert (env.last_info["status"] == 0).all()
+    assert not dones.any() and not extras["time_outs"].any()
+    assert torch.allclose(env.phase.position, proposal.position)
+    assert torch.allclose(env.phase.feet, proposal.feet)
+    assert (env.episode_length_buf == 1).all()
+    assert obs["heightmap"].shape == (env.num_envs, 1, 32, 32)
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_lift_then_step_keeps_stance_feet_fixed(mode):
+    env = make(feasibility=mode)
+    feet0 = env.phase.feet.clone()
+    env.step(encode_example(env.cfg.action, 1, n=env.num_envs))          # lift LF
+    assert (env.last_info["status"] == 0).all()
+    assert torch.equal(env.phase.contacts, CONTACT_TABLE[1].expand(env.num_envs, 4))
+    assert torch.equal(env.phase.feet, feet0)                             # nobody moved yet
+    env.step(encode_example(env.cfg.action, 0, n=env.num_envs))  # LF lands 0.1 m ahead
+    assert (env.last_info["status"] == 0).all()
+    assert torch.equal(env.phase.feet[:, 1:], feet0[:, 1:])               # stance feet did not slide
+    yaw = env.phase.yaw
+    fwd = torch.stack([yaw.cos(), yaw.sin()], -1)
+    moved = ((env.phase.feet[:, 0, :2] - feet0[:, 0, :2]) * fwd).sum(-1)
+    assert torch.allclose(moved, torch.full_like(moved, 0.1), atol=1e-4)   # mid of [-0.1, 0.3]
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_infeasible_proposal_ends_the_episode_with_the_penalty(mode):
+    env = make(feasibility=mode)
+    # Env 0's LF foot 1.5 m from the body: no zero-action proposal can be reached from it.
+    env.phase.feet[0, 0, :2] += torch.tensor([1.5, 0.0])
+    before = env.phase.clone()
+    goal0 = env.goal.clone()
+    a = encode_example(env.cfg.action, 0, n=env.num_envs)
+    _, rew, dones, extras = env.step(a)
+    status = env.last_info["status"]
+    assert status[0] == INFEASIBLE
+    assert (status[1:] == 0).all()
+    assert dones[0] and not extras["time_outs"][0] and not dones[1:].any()
+    assert rew[0] <= -env.cfg.reward.infeasible + 1e-6
+    assert extras["episode"]["infeasible"].tolist() == [1.0]
+    assert extras["episode"]["success"].tolist() == [0.0]
+    # Env 0 was reset (new start and goal), the others kept their goals.
+    assert env.episode_length_buf[0] == 0 and (env.episode_length_buf[1:] == 1).all()
+    assert not torch.equal(env.goal[0], goal0[0]) and torch.equal(env.goal[1:], goal0[1:])
+    assert not torch.equal(env.phase.feet[0], before.feet[0])
+
+
+def test_solver_failure_is_counted_apart():
+    class Failing(TransitionCheck):
+        def __call__(self, prev, nxt):
+            s = super().__call__(prev, nxt)
+            s[1] = 2
+            return s
+
+    env = PlannerEnv(default_config(num_envs=4, feasibility="static"), transition=Failing("static"))
+    _, rew, dones, extras = env.step(encode_example(env.cfg.action, 0, n=4))
+    assert dones[1] and extras["episode"]["solver_failed"].tolist() == [1.0]
+    assert extras["episode"]["infeasible"].tolist() == [0.0]
+    assert rew[1] <= -env.cfg.reward.solver_failed + 1e-6
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_reaching_the_goal_ends_with_success(mode):
+    env = make(feasibility=mode)
+    a = encode_example(env.cfg.action, 0, n=env.num_envs)
+    proposal, _ = decode_actions(a, env.phase, env.view.height_at, env.cfg.action)
+    env.goal[:2] = proposal.position[:2] + torch.tensor([0.3, 0.0, 0.0])   # 0.3 m < 0.5 m: success
+    _, rew, dones, extras = env.step(a)
+    assert dones[:2].all() and not dones[2:].any()
+    assert env.last_info["reached"][:2].all()
+    assert not extras["time_outs"].any()
+    assert (rew[:2] >= env.cfg.reward.success - 1.0).all()
+    assert extras["episode"]["success"].tolist() == [1.0, 1.0]
+
+
+def test_time_out_after_max_phases():
+    env = make(n=4)
+    env.episode_length_buf[:] = env.max_episode_length - 1
+    _, _, dones, extras = env.step(encode_example(env.cfg.action, 0, n=4))
+    assert dones.all() and extras["time_outs"].all()
+    assert extras["episode"]["time_out"].tolist() == [1.0] * 4
+    assert (env.episode_length_buf == 0).all()
+
+
+def test_random_actions_run_batched_and_finite():
+    env = make(n=64, terrain="temple_ascent")
+    obs = env.get_observations()
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(20):
+        obs, rew, dones, extras = env.step(torch.randn(64, action_dim(env.cfg.action), generator=gen))
+        assert torch.isfinite(rew).all() and torch.isfinite(obs["state"]).all()
+        assert torch.isfinite(obs["heightmap"]).all()
+    assert env.num_actions == 24
+
+
+def test_two_contact_option_adds_two_logits():
+    env = make(n=4, action={"allow_two_contact": True})
+    assert env.num_actions == 26
+    a = torch.zeros(4, 26)
+    a[:, 5] = 1.0                                   # swing LF + RH
+    env.step(a)
+    assert env.last_info["config_index"].tolist() == [5] * 4
+
+
+def test_three_to_three_reads_as_touch_down_unless_allowed():
+    env = make(n=4)
+    env.step(encode_example(env.cfg.action, 1, n=4))                      # swing LF
+    a = encode_example(env.cfg.action, 4, n=4)                            # ask for swing RH
+    prop, info = decode_actions(a, env.phase, env.view.height_at, env.cfg.action)
+    assert info["config_index"].tolist() == [0] * 4 and prop.contacts.all()
+    assert info["landing"][:, 0].all() and not info["landing"][:, 1:].any()
+    cfg3 = default_config(num_envs=4, action={"allow_three_to_three": True}).action
+    prop, info = decode_actions(a, env.phase, env.view.height_at, cfg3)
+    assert info["config_index"].tolist() == [4] * 4
+    assert prop.contacts.tolist() == [[True, True, True, False]] * 4
+
+
+def test_planner_imports_no_simulator():
+    import subprocess
+    import sys
+
+    code = ("import sys, deepgait_warp.planner.env, deepgait_warp.planner.commands, deepgait_warp.planner.evaluate;"
+            "bad = [m for m in sys.modules if m.split('.')[0] in ('newton', 'mujoco', 'mujoco_warp')];"
+            "print(','.join(bad))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == ""
+
+
+def test_neutral_base_is_balanced_and_reachable():
+    from deepgait_warp.planner.static_check import static_check
+
+    env = make(n=64)
+    for ci in range(5):                     # from 4 feet: stay, or lift any one foot, zero offsets
+        a = encode_example(env.cfg.action, ci, n=64)
+        prop, _ = decode_actions(a, env.phase, env.view.height_at, env.cfg.action)
+        assert (static_check(env.phase, prop) == 0).all()

@@ -1,0 +1,95 @@
+"""Planner observations (shapes, frames) and initial states (never over a gap)."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from deepgait_warp.planner.config import default_config
+from deepgait_warp.planner.env import PlannerEnv
+from deepgait_warp.planner.observations import STATE_DIM
+
+
+def test_observation_groups_and_shapes():
+    env = PlannerEnv(default_config(num_envs=5, feasibility="static"))
+    obs = env.get_observations()
+    assert set(obs.keys()) == {"heightmap", "state"}
+    assert obs["heightmap"].shape == (5, 1, 32, 32)
+    assert obs["state"].shape == (5, STATE_DIM)
+    # Flat ground, base ~0.47 m above it: the heightmap reads minus the base height.
+    env.phase.position[:, :2] = torch.tensor([[0.0, 0.0], [1.0, 2.0], [-3.0, 5.0], [7.0, -2.0], [0.5, 0.5]])
+    obs = env._observe()
+    assert torch.allclose(obs["heightmap"], -(env.phase.position[:, 2]).view(5, 1, 1, 1).expand(5, 1, 32, 32), atol=1e-5)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.7, -2.0, math.pi - 0.01, 3 * math.pi / 2])
+def test_goal_straight_ahead_reads_straight_ahead(yaw):
+    env = PlannerEnv(default_config(num_envs=3, feasibility="static"))
+    from deepgait_warp.planner.actions import NOMINAL_FEET_XY
+    from deepgait_warp.planner.state import yaw_rotate
+
+    env.phase.euler[:] = torch.tensor([0.0, 0.0, yaw])
+    pos = env.phase.position
+    env.phase.feet[..., :2] = pos[:, None, :2] + yaw_rotate(NOMINAL_FEET_XY.expand(3, 4, 2), env.phase.yaw)
+    env.goal[:] = pos + 2.0 * torch.tensor([math.cos(yaw), math.sin(yaw), 0.0])
+    s = env._observe()["state"]
+    assert torch.allclose(s[:, 0:3], torch.tensor([0.0, 0.0, -1.0]).expand(3, 3), atol=1e-6)   # gravity in B
+    assert torch.allclose(s[:, 24:26], torch.tensor([1.0, 0.0]).expand(3, 2), atol=1e-5)       # goal direction
+    assert torch.allclose(s[:, 26], torch.full((3,), 2.0), atol=1e-5)                            # distance
+    # Feet placed at the nominal footholds read the same at any yaw: LF ahead and to the left.
+    feet_b = s[:, 6:18].view(3, 4, 3)
+    assert (feet_b[:, 0, 0] > 0).all() and (feet_b[:, 0, 1] > 0).all()
+    assert (feet_b[:, 3, 0] < 0).all() and (feet_b[:, 3, 1] < 0).all()
+
+
+def test_initial_states_within_bounds():
+    env = PlannerEnv(default_config(num_envs=512, feasibility="static"))
+    e = env.cfg.episode
+    heading = torch.atan2(env.goal[:, 1] - env.phase.position[:, 1], env.goal[:, 0] - env.phase.position[:, 0])
+    err = torch.remainder(env.phase.yaw - heading + math.pi, 2 * math.pi) - math.pi
+    assert (err.abs() <= e.attitude_bounds_rad[2] + 1e-5).all()
+    assert (env.phase.euler[:, :2].abs() <= torch.tensor(e.attitude_bounds_rad[:2]) + 1e-6).all()
+    d = (env.goal[:, :2] - env.phase.position[:, :2]).norm(dim=1)
+    lo, hi = e.goal_distance_range_m
+    assert ((d >= lo - 1e-4) & (d <= hi + 1e-4)).float().mean() > 0.99
+    assert env.phase.contacts.all()
+
+
+@pytest.mark.parametrize("terrain", ["temple_ascent", "random_stairs"])
+def test_sampler_never_places_a_foot_over_a_gap(terrain):
+    env = PlannerEnv(default_config(terrain, num_envs=1024, seed=1, feasibility="static"))
+    view = env.view
+    feet = env.phase.feet
+    floor = view.floor_z_m
+    assert (feet[..., 2] > floor + 1e-3).all()
+    # The ground under each foot and around it (5 cm) is solid and level.
+    ang = torch.arange(8) * (math.pi / 4)
+    ring = torch.stack([ang.cos(), ang.sin()], -1) * 0.03
+    pts = (feet[:, :, None, :2] + ring).reshape(-1, 2)
+    h = view.height_at(pts).view(1024, 4, 8)
+    assert (h > floor + 1e-3).all()
+    assert ((h - feet[..., 2:3]).abs() <= 0.01 + 1e-6).all()
+    # The feet heights match the raster.
+    assert torch.allclose(view.height_at(feet[..., :2].reshape(-1, 2)).view(1024, 4), feet[..., 2])
+
+
+def test_sampler_on_a_hand_made_field_of_gaps():
+    from deepgait_warp.planner.episodes import EpisodeSampler
+    from deepgait_warp.planner.terrain_view import TerrainView
+    from deepgait_warp.terrain import make_terrain
+
+    # 8 x 8 m: 0.8 m wide solid strips separated by 0.25 m gaps down to a 1 m deep pit floor.
+    boxes = []
+    x = -4.0
+    while x < 4.0:
+        boxes.append([x + 0.4, 0.0, -0.05, 0.4, 4.0, 0.05])
+        x += 1.05
+    terrain = make_terrain(np.array(boxes), floor_z_m=-1.0, bounds_xy=(-4.0, -4.0, 4.0, 4.0))
+    view = TerrainView(terrain)
+    cfg = default_config(num_envs=1)
+    sampler = EpisodeSampler(view, cfg.episode, cfg.action, seed=0)
+    phase, goal = sampler.sample(2000)
+    h = view.height_at(phase.feet[..., :2].reshape(-1, 2))
+    assert (h > -0.5).all()
+    assert (phase.feet[..., 2] > -0.5).all()
