@@ -12,15 +12,12 @@ from dataclasses import dataclass, fields
 
 import torch
 
+from deepgait_warp.phases import rpy_to_matrix
+
 
 def rotation_from_euler(euler: torch.Tensor) -> torch.Tensor:
     """(N,3) roll, pitch, yaw (rad) -> (N,3,3) R = Rz(yaw) Ry(pitch) Rx(roll) (base -> world)."""
-    r, p, y = euler.unbind(-1)
-    cr, sr, cp, sp, cy, sy = r.cos(), r.sin(), p.cos(), p.sin(), y.cos(), y.sin()
-    row0 = torch.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], -1)
-    row1 = torch.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], -1)
-    row2 = torch.stack([-sp, cp * sr, cp * cr], -1)
-    return torch.stack([row0, row1, row2], -2)
+    return rpy_to_matrix(euler)
 
 
 def yaw_rotate(xy: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
