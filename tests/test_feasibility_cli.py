@@ -1,27 +1,12 @@
 """deepgait feasibility check: output and bad input (one stderr line, exit 2)."""
 
 import copy
-import importlib.util
 import json
 
 import pytest
 
-import deepgait_warp.cli as cli
 from deepgait_warp.cli import main
 
-
-@pytest.fixture(autouse=True)
-def _only_present_command_modules(monkeypatch):
-    """Other groups of the shared CLI are written in parallel; skip modules not there yet."""
-
-    def present(name):
-        try:
-            return importlib.util.find_spec(name) is not None
-        except ModuleNotFoundError:
-            return False
-
-    monkeypatch.setattr(cli, "COMMAND_MODULES", [m for m in cli.COMMAND_MODULES if present(m)])
-    assert "deepgait_warp.feasibility.commands" in cli.COMMAND_MODULES
 
 FEET = [[0.34, 0.2, 0.0], [0.34, -0.2, 0.0], [-0.34, 0.2, 0.0], [-0.34, -0.2, 0.0]]
 PHASE = {"base_position": [0, 0, 0.5], "base_rpy": [0, 0, 0], "base_velocity": [0, 0, 0], "feet": FEET,

@@ -6,7 +6,6 @@ import json
 
 import numpy as np
 import pytest
-import torch
 
 from deepgait_warp.cli import main
 from deepgait_warp.learning import RunDir, export_onnx, load_policy, ppo_config, train_policy

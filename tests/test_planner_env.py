@@ -1,8 +1,6 @@
 """Planner env: hand-made steps (accept, infeasible end, success, time-out, batched resets)."""
 
-import math
 
-import numpy as np
 import pytest
 import torch
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from deepgait_warp.robot.anymal_b import ANYMAL_B, LEG_NAMES
+from deepgait_warp.robot.anymal_b import ANYMAL_B
 from deepgait_warp.robot.kinematics import forward_kinematics
 from deepgait_warp.sim import Sim
 

@@ -6,7 +6,6 @@ nominal stance height above the feet's ground, no falls, foot penetration under 
 """
 
 import numpy as np
-import pytest
 import torch
 
 from deepgait_warp.robot.kinematics import default_stance, forward_kinematics, nominal_stance_height_m

@@ -8,13 +8,6 @@ from deepgait_warp import cli
 from deepgait_warp.terrain import load_terrain
 
 
-@pytest.fixture(autouse=True)
-def only_terrain_commands(monkeypatch):
-    """Run the real cli.main with just this group: other groups are built in parallel and
-    may not import yet; the terrain commands must not depend on them."""
-    monkeypatch.setattr(cli, "COMMAND_MODULES", ["deepgait_warp.terrain.commands"])
-
-
 def test_list(capsys):
     assert cli.main(["terrain", "list"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
