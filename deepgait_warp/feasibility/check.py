@@ -70,7 +70,13 @@ def _prefilter(prev: SupportPhase, nxt: SupportPhase, tr: assembly.Transition, c
 def check_transitions(prev: SupportPhase, nxt: SupportPhase, mu: float | torch.Tensor = 0.7,
                       config: FeasibilityConfig | None = None) -> FeasibilityResult:
     """Verdicts for N transitions prev[i] -> nxt[i]; ``mu`` a scalar or (N,) friction coefficient."""
-    cfg = config or FeasibilityConfig()
+    # Input checks included: even torch.isfinite on (N,4,3) took 20-36 ms with two intra-op
+    # threads while another process held a core (0.3 ms with one).
+    with _single_torch_thread():
+        return _check(prev, nxt, mu, config or FeasibilityConfig())
+
+
+def _check(prev: SupportPhase, nxt: SupportPhase, mu, cfg: FeasibilityConfig) -> FeasibilityResult:
     if len(prev) != len(nxt):
         raise ValueError(f"check_transitions: {len(prev)} prev phases but {len(nxt)} next phases")
     device = prev.base_position.device
@@ -89,8 +95,7 @@ def check_transitions(prev: SupportPhase, nxt: SupportPhase, mu: float | torch.T
     status = torch.full((N,), INFEASIBLE, dtype=torch.int64)
     point = torch.full((N, 3), float("nan"), dtype=torch.float64)
     counts = {"total": N, "prefiltered": 0, "certified": 0}
-    with _single_torch_thread():
-        _run(prev, nxt, mu_t, cfg, status, point, counts)
+    _run(prev, nxt, mu_t, cfg, status, point, counts)
     for code, name in STATUS_NAMES.items():
         counts[name.lower()] = int((status == code).sum())
     feasible = status == FEASIBLE
