@@ -5,16 +5,16 @@ from __future__ import annotations
 import argparse
 
 
-def int_at_least(low: int, flag: str):
-    """An argparse ``type=`` accepting integers >= ``low``; ``flag`` names the option in messages."""
+def int_at_least(low: int):
+    """An argparse ``type=`` accepting integers >= ``low`` (argparse names the option in the message)."""
 
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{flag}: {text!r} is not an integer; expected an integer >= {low}") from None
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer; expected an integer >= {low}") from None
         if value < low:
-            raise argparse.ArgumentTypeError(f"{flag}: {value} is out of range; expected an integer >= {low}")
+            raise argparse.ArgumentTypeError(f"{value} is out of range; expected an integer >= {low}")
         return value
 
     return parse

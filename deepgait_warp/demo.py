@@ -45,5 +45,5 @@ def cmd_demo(args) -> int:
 def register(subparsers) -> None:
     p = subparsers.add_parser("demo", help="the main job: terrain, planner ESR and plans, controller tracking")
     p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
-    p.add_argument("--episodes", type=int_at_least(1, "--episodes"), default=20, help="planner episodes per terrain (default 20)")
+    p.add_argument("--episodes", type=int_at_least(1), default=20, help="planner episodes per terrain (default 20)")
     p.set_defaults(func=cmd_demo)

@@ -23,21 +23,21 @@ from deepgait_warp.errors import UserInputError
 
 def _common(p, default_envs: int) -> None:
     p.add_argument("--terrain", default="flat_world", help="terrain scenario name (default flat_world)")
-    p.add_argument("--num-envs", type=int_at_least(1, "--num-envs"), default=default_envs,
+    p.add_argument("--num-envs", type=int_at_least(1), default=default_envs,
                    help=f"parallel robots (default {default_envs})")
     p.add_argument("--device", default="cpu", choices=("cpu", "cuda"), help="simulation/learning device")
-    p.add_argument("--seed", type=int_at_least(0, "--seed"), default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=int_at_least(0), default=0, help="random seed (default 0)")
     p.add_argument("--config", default=None, help="a TOML file with a [controller] table overriding env settings")
 
 
 def register_train(train_subparsers) -> None:
     t = train_subparsers.add_parser("controller", help="train the gait controller with PPO (rsl-rl)")
     _common(t, 64)
-    t.add_argument("--iterations", type=int_at_least(1, "--iterations"), required=True,
+    t.add_argument("--iterations", type=int_at_least(1), required=True,
                    help="total PPO iterations of the run (a resumed run continues to this total)")
     t.add_argument("--run-dir", required=True, help="run folder (checkpoints, TensorBoard, config.toml, policy.onnx)")
     t.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
-    t.add_argument("--steps-per-env", type=int_at_least(1, "--steps-per-env"), default=24,
+    t.add_argument("--steps-per-env", type=int_at_least(1), default=24,
                    help="rollout length per iteration (default 24)")
     t.set_defaults(func=cmd_train)
 
@@ -46,7 +46,7 @@ def register_eval(eval_subparsers) -> None:
     e = eval_subparsers.add_parser("controller", help="foothold tracking metrics of a gait-controller policy")
     _common(e, 16)
     e.add_argument("--policy", default=None, help="a .pt checkpoint or .onnx file (default: the shipped flat-world policy)")
-    e.add_argument("--episodes", type=int_at_least(1, "--episodes"), default=16, help="episodes to run (default 16)")
+    e.add_argument("--episodes", type=int_at_least(1), default=16, help="episodes to run (default 16)")
     e.add_argument("--zero-policy", action="store_true", help="baseline: zero actions (hold the default stance)")
     e.add_argument("--json", action="store_true", help="print the metrics as JSON")
     e.set_defaults(func=cmd_eval)
@@ -55,7 +55,7 @@ def register_eval(eval_subparsers) -> None:
 def register_bench(bench_subparsers) -> None:
     b = bench_subparsers.add_parser("controller", help="controller env overhead vs bare physics step time")
     _common(b, 64)
-    b.add_argument("--steps", type=int_at_least(1, "--steps"), default=100, help="timed steps (default 100)")
+    b.add_argument("--steps", type=int_at_least(1), default=100, help="timed steps (default 100)")
     b.add_argument("--json", action="store_true", help="print the figures as JSON")
     b.set_defaults(func=cmd_bench)
 

@@ -22,7 +22,7 @@ def _terrain(text: str) -> str:
 
 def _add_common(p, policy: bool = True) -> None:
     p.add_argument("--terrain", type=_terrain, required=True, help=f"one of {', '.join(TERRAINS)}")
-    p.add_argument("--seed", type=int_at_least(0, "--seed"), default=0, help="seed of starts and goals (default 0)")
+    p.add_argument("--seed", type=int_at_least(0), default=0, help="seed of starts and goals (default 0)")
     if policy:
         p.add_argument("--policy", default=None,
                        help="a planner .pt checkpoint or .onnx file (default: the shipped planner_<terrain>.pt)")
@@ -31,14 +31,14 @@ def _add_common(p, policy: bool = True) -> None:
 def register_train(subparsers) -> None:
     p = subparsers.add_parser("planner", help="train the gait planner with PPO (no physics: the transition LP)")
     _add_common(p, policy=False)
-    p.add_argument("--num-envs", type=int_at_least(1, "--num-envs"), default=256)
-    p.add_argument("--iterations", type=int_at_least(1, "--iterations"), required=True,
+    p.add_argument("--num-envs", type=int_at_least(1), default=256)
+    p.add_argument("--iterations", type=int_at_least(1), required=True,
                    help="total PPO iterations of the run (a resumed run continues to this total)")
     p.add_argument("--run-dir", required=True, help="folder for checkpoints, TensorBoard, config.toml, policy.onnx")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
     p.add_argument("--feasibility", choices=("lp", "static"), default="lp",
                    help="transition check: the LP (default) or the quasi-static stand-in")
-    p.add_argument("--steps-per-env", type=int_at_least(1, "--steps-per-env"), default=16,
+    p.add_argument("--steps-per-env", type=int_at_least(1), default=16,
                    help="phases per environment per PPO iteration (default 16)")
     p.add_argument("--init-from", default=None, metavar="CHECKPOINT",
                    help="start a new run from another planner run's checkpoint (e.g. a pre-training with "
@@ -49,7 +49,7 @@ def register_train(subparsers) -> None:
 def register_eval(subparsers) -> None:
     p = subparsers.add_parser("planner", help="ESR, phases to goal, infeasible endings of a planner policy")
     _add_common(p)
-    p.add_argument("--episodes", type=int_at_least(1, "--episodes"), default=100)
+    p.add_argument("--episodes", type=int_at_least(1), default=100)
     p.add_argument("--feasibility", choices=("lp", "static"), default="lp",
                    help="transition check to evaluate under (default: the LP)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -67,8 +67,8 @@ def register_plot(subparsers) -> None:
 def register_bench(subparsers) -> None:
     p = subparsers.add_parser("planner", help="planner env steps/s; shares of LP, heightmaps, policy")
     p.add_argument("--terrain", type=_terrain, default="flat_world")
-    p.add_argument("--num-envs", type=int_at_least(1, "--num-envs"), default=256)
-    p.add_argument("--steps", type=int_at_least(1, "--steps"), default=20)
+    p.add_argument("--num-envs", type=int_at_least(1), default=256)
+    p.add_argument("--steps", type=int_at_least(1), default=20)
     p.add_argument("--policy", default=None, help="policy in the loop (default: shipped, else an untrained one)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)

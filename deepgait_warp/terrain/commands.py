@@ -12,7 +12,7 @@ from deepgait_warp.io_utils import atomic_write_bytes, atomic_write_text
 DEFAULT_OUT_DIR = "out/terrain"
 
 
-_seed = int_at_least(0, "--seed")
+_seed = int_at_least(0)
 
 
 def register(subparsers) -> None:
