@@ -16,17 +16,12 @@ import time
 import numpy as np
 import torch
 
+from deepgait_warp.cli_types import int_at_least
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.sim.world import BACKENDS, DEFAULT_BACKEND
 
 FALL_DROP_M = 0.15  # a base more than this below its stance height counts as fallen
 FALL_TILT_COS = math.cos(math.radians(45.0))
-
-
-def _positive_int(name: str, value) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-        raise UserInputError(f"{name}: {value!r}; expected a positive integer")
-    return value
 
 
 @contextlib.contextmanager
@@ -51,7 +46,6 @@ def _quiet_stdout(json_mode: bool):
 def _check_common(args) -> None:
     if args.backend not in BACKENDS:
         raise UserInputError(f"--backend: {args.backend!r} is unknown; expected one of {', '.join(BACKENDS)}")
-    _positive_int("--num-envs", args.num_envs)
     from deepgait_warp.terrain import list_scenarios
 
     names = list_scenarios()
@@ -104,15 +98,22 @@ def run_stand(terrain: str, num_envs: int, seconds: float, backend: str = DEFAUL
     return out
 
 
+def _run_for_cli(args, run, *run_args) -> dict:
+    """Run a sim job with the CLI's thread and stdout settings; with --json, print its result."""
+    with _cpu_threads_for(args.backend, args.device), _quiet_stdout(args.json):
+        out = run(*run_args)
+    if args.json:
+        print(json.dumps(out, indent=2))
+    return out
+
+
 def _cmd_stand(args) -> int:
     _check_common(args)
     if not (isinstance(args.seconds, float) and math.isfinite(args.seconds) and args.seconds > 0):
         raise UserInputError(f"--seconds: {args.seconds!r}; expected a positive number of seconds")
-    with _cpu_threads_for(args.backend, args.device), _quiet_stdout(args.json):
-        out = run_stand(args.terrain, args.num_envs, args.seconds, args.backend, args.device, args.seed)
-    if args.json:
-        print(json.dumps(out, indent=2))
-    else:
+    out = _run_for_cli(args, run_stand, args.terrain, args.num_envs, args.seconds, args.backend, args.device,
+                       args.seed)
+    if not args.json:
         print(f"sim stand: {out['terrain']}, {out['num_envs']} robots, {out['seconds']:.2f} s, backend "
               f"{out['backend']} on {out['device']}")
         print(f"  base height above ground: min {out['base_height_min_m']:.4f} m, max {out['base_height_max_m']:.4f} m "
@@ -205,14 +206,9 @@ def run_bench(terrain: str, num_envs: int, steps: int, backend: str = DEFAULT_BA
 
 def _cmd_bench(args) -> int:
     _check_common(args)
-    _positive_int("--steps", args.steps)
-    if args.threads < 0:
-        raise UserInputError(f"--threads: {args.threads!r}; expected 0 (all cores) or a positive integer")
-    with _cpu_threads_for(args.backend, args.device), _quiet_stdout(args.json):
-        out = run_bench(args.terrain, args.num_envs, args.steps, args.backend, args.device, args.threads)
-    if args.json:
-        print(json.dumps(out, indent=2))
-    else:
+    out = _run_for_cli(args, run_bench, args.terrain, args.num_envs, args.steps, args.backend, args.device,
+                       args.threads)
+    if not args.json:
         print(f"bench sim: {out['terrain']} ({out['terrain_geoms']} terrain geoms), {out['num_envs']} robots, backend "
               f"{out['backend']} on {out['device']}" + (f", {out['threads']} threads" if out["threads"] else ""))
         print(f"  {out['robot_steps_per_s']:.0f} robot-steps/s over {out['physics_steps']} physics steps "
@@ -227,7 +223,7 @@ def _cmd_bench(args) -> int:
 def _add_common(p: argparse.ArgumentParser, terrain_required: bool) -> None:
     p.add_argument("--terrain", default=None if terrain_required else "flat_world", required=terrain_required,
                    help="scenario name (terrains/NAME.toml)")
-    p.add_argument("--num-envs", type=int, required=True, help="number of robots")
+    p.add_argument("--num-envs", type=int_at_least(1), required=True, help="number of robots")
     p.add_argument("--backend", default=DEFAULT_BACKEND, help=f"one of {', '.join(BACKENDS)} (default {DEFAULT_BACKEND})")
     p.add_argument("--device", default=None, help="cpu (default) or cuda[:i] (mujoco_warp only)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -239,13 +235,13 @@ def register(subparsers) -> None:
     stand = sub.add_parser("stand", help="hold the default stance on a terrain; height, falls, penetration")
     _add_common(stand, terrain_required=True)
     stand.add_argument("--seconds", type=float, required=True, help="simulated seconds")
-    stand.add_argument("--seed", type=int, default=0, help="standing-pose sampling seed")
+    stand.add_argument("--seed", type=int_at_least(0), default=0, help="standing-pose sampling seed")
     stand.set_defaults(func=_cmd_stand)
 
 
 def register_bench(bench_subparsers) -> None:
     b = bench_subparsers.add_parser("sim", help="robot-steps/s against raw MuJoCo C")
     _add_common(b, terrain_required=False)
-    b.add_argument("--steps", type=int, required=True, help="physics steps per robot")
-    b.add_argument("--threads", type=int, default=0, help="mujoco_c threads (0: all cores)")
+    b.add_argument("--steps", type=int_at_least(1), required=True, help="physics steps per robot")
+    b.add_argument("--threads", type=int_at_least(0), default=0, help="mujoco_c threads (0: all cores)")
     b.set_defaults(func=_cmd_bench)
