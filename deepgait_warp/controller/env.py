@@ -31,6 +31,7 @@ from deepgait_warp.controller.observations import RobotState, build_observation
 from deepgait_warp.controller.phase_plan import HeightFn, PhasePlan, generate_cyclic_plans
 from deepgait_warp.controller.rewards import TERMS, reach_flags, reward_terms, total_reward
 from deepgait_warp.controller.terminations import terminations
+from deepgait_warp.sim.sensing import quat_to_rotmat
 
 try:  # rsl-rl's abstract base; the env works without it too
     from rsl_rl.env import VecEnv
@@ -49,16 +50,6 @@ def quat_from_euler(roll: torch.Tensor, pitch: torch.Tensor, yaw: torch.Tensor) 
     cy, sy = torch.cos(yaw / 2), torch.sin(yaw / 2)
     return torch.stack([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
                         cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy], dim=1)
-
-
-def rot_from_quat(q: torch.Tensor) -> torch.Tensor:
-    """(M, 3, 3) rotation matrices of (M, 4) w x y z unit quaternions."""
-    w, x, y, z = q.unbind(1)
-    return torch.stack([
-        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
-    ], dim=1).reshape(-1, 3, 3)
 
 
 def make_backend(cfg: ControllerEnvConfig, seed: int = 0):
@@ -180,7 +171,7 @@ class ControllerEnv(VecEnv):
         feet = torch.cat([feet_xy, (ground + self.foot_height_m).unsqueeze(-1)], -1)
         # Spawn height: every default-stance foot of the tilted base above the ground under
         # it by spawn_clearance_m, plus a margin for the joint noise (0.3 m lever).
-        feet_z = torch.einsum("mj,kj->mk", rot_from_quat(quat)[:, 2, :], self._stance_feet_b)
+        feet_z = torch.einsum("mj,kj->mk", quat_to_rotmat(quat)[:, 2, :], self._stance_feet_b)
         z = ((ground - feet_z).max(1).values + self.foot_height_m + rc.spawn_clearance_m
              + 0.3 * math.sin(rc.joint_noise_rad))
         self.backend.reset(env_ids, torch.cat([xy, z.unsqueeze(1)], 1), quat, joints)
