@@ -47,8 +47,19 @@ def test_resume_without_checkpoint_and_bad_files(tmp_path, capsys):
     assert main(["plot", "plan", "--terrain", "flat_world", "--policy", str(junk), "--out", str(tmp_path / "a.jpg")]) == 2
     assert main(["train", "planner", "--terrain", "flat_world", "--iterations", "2", "--run-dir", str(run),
                  "--init-from", str(junk), "--num-envs", "4"]) == 2
+    missing = tmp_path / "missing.toml"
+    assert main(["train", "planner", "--terrain", "flat_world", "--iterations", "2", "--run-dir", str(run),
+                 "--config", str(missing), "--num-envs", "4"]) == 2
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[planner.episode]\nfocus_share = 0.5\n")                  # no focus_regions
+    assert main(["train", "planner", "--terrain", "flat_world", "--iterations", "2", "--run-dir", str(run),
+                 "--config", str(bad), "--num-envs", "4"]) == 2
+    bad.write_text("[planner.episode]\nfocus_share = 0.5\nfocus_regions = \"lava\"\n")
+    assert main(["train", "planner", "--terrain", "temple_ascent", "--iterations", "2", "--run-dir", str(run),
+                 "--config", str(bad), "--num-envs", "4"]) == 2
     lines = [l for l in capsys.readouterr().err.splitlines() if l.strip()]
-    assert len(lines) == 5 and all(l.startswith("deepgait: error:") for l in lines)
+    assert len(lines) == 8 and all(l.startswith("deepgait: error:") for l in lines)
+    assert "focus_regions" in lines[6] and "lava" in lines[7]
 
 
 def test_train_resume_eval_plot_roundtrip(tmp_path, capsys):

@@ -93,3 +93,58 @@ def test_sampler_on_a_hand_made_field_of_gaps():
     h = view.height_at(phase.feet[..., :2].reshape(-1, 2))
     assert (h > -0.5).all()
     assert (phase.feet[..., 2] > -0.5).all()
+
+
+@pytest.mark.parametrize("mode", ["lp", "static"])
+def test_starts_on_stairs_can_stand_still(mode):
+    # With the feet on two or three treads, the nominal height above their mean lies beyond the
+    # lowest foot's reach: such starts could not even stand still (measured: 5 of the 14 failed
+    # Temple-Ascent episodes of the shipped policy ended on their first proposal). The sampler
+    # clamps the base into every foot's reach in z and redraws starts that cannot stand still.
+    from deepgait_warp.planner.support import reach_box
+
+    env = PlannerEnv(default_config("temple_ascent", num_envs=256, seed=0, feasibility=mode,
+                                    episode={"start_region": "stairs", "goal_region": "stairs"}))
+    ph = env.phase
+    spread = ph.feet[..., 2].amax(1) - ph.feet[..., 2].amin(1)
+    assert (spread > 0.2).any()                       # stances across two risers are in the sample
+    lower, upper = reach_box(ph.feet, ph.contacts, ph.euler[:, 2])
+    assert ((ph.position[:, 2] >= lower[:, 2]) & (ph.position[:, 2] <= upper[:, 2])).all()
+    assert (env.transition(ph, ph) == 0).all()
+
+
+def test_sampler_redraws_starts_the_stand_check_rejects():
+    from deepgait_warp.planner.episodes import EpisodeSampler
+
+    env = PlannerEnv(default_config("flat_world", num_envs=1, seed=0, feasibility="static"))
+    calls = []
+
+    def reject_left_half(prev, nxt):   # a stand-in rule: only starts with y >= 0 "can stand"
+        calls.append(prev.position.shape[0])
+        return (prev.position[:, 1] < 0).long()
+
+    cfg = env.cfg
+    sampler = EpisodeSampler(env.view, cfg.episode, cfg.action, seed=1, stand_check=reject_left_half)
+    phase, _ = sampler.sample(200)
+    assert (phase.position[:, 1] >= 0).all()
+    assert calls[0] == 200 and len(calls) > 1 and all(c < 200 for c in calls[1:])   # only redrawn rows re-checked
+
+
+def test_focus_regions_shift_training_starts_but_not_the_evaluation():
+    from deepgait_warp.planner.evaluate import env_config_for
+
+    def share_on_gaps(env):
+        x = env.phase.position[:, 0]
+        return float(((x > 6.8) & (x < 9.5)).float().mean())
+
+    base = PlannerEnv(default_config("temple_ascent", num_envs=512, seed=0, feasibility="static"))
+    focus = {"focus_regions": "gaps", "focus_share": 0.8}
+    cfg = default_config("temple_ascent", num_envs=512, seed=0, feasibility="static", episode=focus)
+    assert cfg.episode.course_axis == "x"                      # merged into the terrain defaults
+    assert share_on_gaps(PlannerEnv(cfg)) > 2 * share_on_gaps(base) + 0.1
+    # A policy trained with the curriculum is evaluated on the paper's start distribution.
+    from deepgait_warp.config import to_dict
+
+    meta = {"env_config": to_dict(cfg)}
+    ev = env_config_for(meta, "temple_ascent", 512, 0, feasibility="static")
+    assert ev.episode.focus_share == 0.0 and ev.episode.course_axis == "x"

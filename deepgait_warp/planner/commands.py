@@ -1,13 +1,13 @@
-"""Planner commands: ``train planner``, ``eval planner``, ``plot plan``, ``bench planner``."""
+"""Planner commands: ``train planner``, ``eval planner``, ``plot plan``, ``bench planner``,
+``plans export`` (planner rollouts as a plan file for the gait controller)."""
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
-import sys
 from pathlib import Path
 
+from deepgait_warp.cli_output import quiet_stdout
 from deepgait_warp.cli_types import int_at_least
 from deepgait_warp.errors import UserInputError
 
@@ -28,6 +28,19 @@ def _add_common(p, policy: bool = True) -> None:
                        help="a planner .pt checkpoint or .onnx file (default: the shipped planner_<terrain>.pt)")
 
 
+def register(subparsers) -> None:
+    group = subparsers.add_parser("plans", help="phase plans from planner rollouts (for the gait controller)")
+    sub = group.add_subparsers(dest="plans_command", required=True, parser_class=type(group))
+    p = sub.add_parser("export", help="roll out the planner; write each episode's phase sequence to a .npz file")
+    _add_common(p)
+    p.add_argument("--episodes", type=int_at_least(1), required=True, help="episodes rolled out side by side")
+    p.add_argument("--out", required=True, help="the .npz file to write")
+    p.add_argument("--min-phases", type=int_at_least(1), default=None,
+                   help="keep episodes with at least this many phases, the initial one included (default 5)")
+    p.add_argument("--feasibility", choices=("lp", "static"), default="lp", help="transition check (default: the LP)")
+    p.set_defaults(func=cmd_plans_export)
+
+
 def register_train(subparsers) -> None:
     p = subparsers.add_parser("planner", help="train the gait planner with PPO (no physics: the transition LP)")
     _add_common(p, policy=False)
@@ -43,6 +56,9 @@ def register_train(subparsers) -> None:
     p.add_argument("--init-from", default=None, metavar="CHECKPOINT",
                    help="start a new run from another planner run's checkpoint (e.g. a pre-training with "
                         "--feasibility static); its iterations count towards --iterations")
+    p.add_argument("--config", default=None, metavar="FILE.toml",
+                   help="a TOML file whose [planner] table overrides env settings (docs/planner.md), e.g. "
+                        "[planner.episode] focus_regions / focus_share")
     p.set_defaults(func=cmd_train)
 
 
@@ -76,49 +92,28 @@ def register_bench(subparsers) -> None:
 
 # --- implementations ----------------------------------------------------------------------
 def cmd_train(args) -> int:
-    from deepgait_warp.config import to_dict
+    from deepgait_warp.config import merge_tables, read_toml_table, to_dict
     from deepgait_warp.learning import train_policy
+    from deepgait_warp.learning.init_from import seed_run_from_checkpoint
     from deepgait_warp.planner.config import default_config
     from deepgait_warp.planner.env import PlannerEnv
     from deepgait_warp.planner.policy import planner_train_cfg
 
-    cfg = default_config(args.terrain, num_envs=args.num_envs, seed=args.seed, feasibility=args.feasibility)
+    overrides = read_toml_table(args.config, "planner") if args.config is not None else {}
+    cfg = default_config(args.terrain, **merge_tables(overrides, {"num_envs": args.num_envs, "seed": args.seed,
+                                                                  "feasibility": args.feasibility}))
     resolved = to_dict(cfg)
     resume = args.resume
     if args.init_from is not None:
         if resume:
             raise UserInputError("--init-from: cannot be combined with --resume; resume the new run without it")
-        seed_run_from_checkpoint(args.init_from, args.run_dir, resolved, args.iterations)
+        seed_run_from_checkpoint(args.init_from, args.run_dir, resolved, args.iterations, kind="planner")
         resume = True
     env = PlannerEnv(cfg)
     train_cfg = planner_train_cfg(num_steps_per_env=args.steps_per_env)
     train_policy(env, train_cfg, args.run_dir, args.iterations, resume=resume, seed=args.seed,
                  kind="planner", resolved_config=resolved)
     return 0
-
-
-def seed_run_from_checkpoint(checkpoint: str, run_dir: str, resolved: dict, iterations: int) -> Path:
-    """Put a copy of ``checkpoint`` (weights, optimiser, iteration) into a fresh ``run_dir`` with
-    the new run's env config, so that ``train_policy(..., resume=True)`` continues from it."""
-    from deepgait_warp.learning import RunDir, load_checkpoint
-    from deepgait_warp.learning.checkpoint import save_checkpoint
-
-    run = RunDir(Path(run_dir))
-    if run.latest_checkpoint() is not None:
-        raise UserInputError(f"--run-dir {run_dir!r} already holds checkpoints; --init-from needs a new folder")
-    state = load_checkpoint(checkpoint)
-    if state["meta"].get("kind") != "planner":
-        raise UserInputError(f"--init-from: {checkpoint!r} is not a planner checkpoint")
-    if "optimizer_state_dict" not in state:
-        raise UserInputError(f"--init-from: {checkpoint!r} is a trimmed policy; expected a training checkpoint")
-    done = int(state["iteration"])
-    if done >= iterations:
-        raise UserInputError(f"--iterations: {iterations} is not above the {done} iterations of --init-from")
-    state["meta"] = dict(state["meta"], env_config=resolved, init_from=str(checkpoint))
-    state.setdefault("torch_rng_state", __import__("torch").get_rng_state())
-    path = run.checkpoint(done)
-    save_checkpoint(path, state)
-    return path
 
 
 def _policy_and_config(args, num_envs: int):
@@ -131,23 +126,10 @@ def _policy_and_config(args, num_envs: int):
     return path, policy, cfg
 
 
-def _quiet_stdout(enabled: bool):
-    """With --json, library chatter (Warp's module-load lines) goes to stderr, not into the JSON."""
-    if not enabled:
-        return contextlib.nullcontext()
-    try:
-        import warp as wp
-
-        wp.config.quiet = True
-    except ImportError:
-        pass
-    return contextlib.redirect_stdout(sys.stderr)
-
-
 def cmd_eval(args) -> int:
     from deepgait_warp.planner.evaluate import evaluate_policy, format_report
 
-    with _quiet_stdout(args.json):
+    with quiet_stdout(args.json):
         path, policy, cfg = _policy_and_config(args, args.episodes)
         result = evaluate_policy(policy, cfg)
     result["policy"] = str(path)
@@ -169,6 +151,18 @@ def cmd_plot(args) -> int:
     return 0
 
 
+def cmd_plans_export(args) -> int:
+    from deepgait_warp.planner.rollouts import DEFAULT_MIN_PHASES, export_plan_library, format_summary
+
+    if Path(args.out).suffix.lower() != ".npz":
+        raise UserInputError(f"--out: {args.out!r} must end in .npz")
+    path, policy, cfg = _policy_and_config(args, args.episodes)
+    min_phases = DEFAULT_MIN_PHASES if args.min_phases is None else args.min_phases
+    summary = export_plan_library(policy, cfg, args.out, policy_path=path, min_phases=min_phases)
+    print(format_summary(summary))
+    return 0
+
+
 def cmd_bench(args) -> int:
     from deepgait_warp.planner.bench import format_bench, run_bench
     from deepgait_warp.planner.policy import shipped_policy_path
@@ -178,7 +172,7 @@ def cmd_bench(args) -> int:
         raise UserInputError(f"--policy: {policy!r} does not exist; expected a .pt checkpoint or .onnx file")
     if policy is None and shipped_policy_path(args.terrain).is_file():
         policy = str(shipped_policy_path(args.terrain))
-    with _quiet_stdout(args.json):
+    with quiet_stdout(args.json):
         result = run_bench(args.terrain, args.num_envs, args.steps, policy)
     print(json.dumps(result, indent=2) if args.json else format_bench(result))
     return 0

@@ -92,9 +92,17 @@ class EpisodeConfig:
     course_axis: str = field(default="", metadata=bounds(choices=("", "x", "y")))
     # Standing poses drawn once per environment object, from which starts and goals are picked.
     pose_pool_size: int = field(default=8192, metadata=bounds(16, 1_000_000))
+    # Training curriculum: this share of starts comes from the named regions (comma-separated
+    # Terrain.regions names, e.g. "gaps,stepping_stones"), the rest as above. Evaluation
+    # (eval planner, the ESR) always draws with share 0, i.e. as the paper does.
+    focus_regions: str = ""
+    focus_share: float = field(default=0.0, metadata=bounds(0.0, 1.0))
 
     def check(self, where: str) -> None:
         _check_range(where, "goal_distance_range_m", self.goal_distance_range_m)
+        if self.focus_share > 0.0 and not self.focus_regions.strip():
+            raise UserInputError(f"{where}.focus_share: {self.focus_share!r} needs {where}.focus_regions; "
+                                 "expected region names (e.g. \"gaps,stepping_stones\") or focus_share = 0")
 
 
 @dataclass
@@ -126,11 +134,9 @@ TERRAIN_DEFAULTS: dict[str, dict] = {
 
 
 def default_config(terrain: str = "flat_world", **overrides) -> PlannerEnvConfig:
-    """The default config for ``terrain`` with top-level ``overrides`` (e.g. num_envs=64)."""
-    from deepgait_warp.config import from_dict
+    """The default config for ``terrain`` with ``overrides`` (e.g. num_envs=64, or nested tables such as
+    episode={"focus_share": 0.5}, merged key by key into the terrain's defaults)."""
+    from deepgait_warp.config import from_dict, merge_tables
 
-    data: dict = {"terrain": terrain}
-    for key, value in TERRAIN_DEFAULTS.get(terrain, {}).items():
-        data[key] = dict(value)
-    data.update(overrides)
-    return from_dict(PlannerEnvConfig, data, where="planner")
+    data = merge_tables({"terrain": terrain}, TERRAIN_DEFAULTS.get(terrain, {}))
+    return from_dict(PlannerEnvConfig, merge_tables(data, overrides), where="planner")

@@ -41,8 +41,11 @@ class PlannerEnv(VecEnv):
 
             view = TerrainView(load_terrain(cfg.terrain, cfg.terrain_seed), device=cfg.device)
         self.view = view
-        self.transition = transition if transition is not None else TransitionCheck(cfg.feasibility, cfg.friction)
-        self.sampler = EpisodeSampler(view, cfg.episode, cfg.action, cfg.seed, cfg.device)
+        real_check = TransitionCheck(cfg.feasibility, cfg.friction)
+        self.transition = transition if transition is not None else real_check
+        # Starts must be able to stand still under the real check, also when a test injects
+        # its own transition rule.
+        self.sampler = EpisodeSampler(view, cfg.episode, cfg.action, cfg.seed, cfg.device, stand_check=real_check)
         self.num_actions = action_dim(cfg.action)
         self.max_episode_length = cfg.episode.max_phases
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)

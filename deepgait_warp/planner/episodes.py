@@ -1,7 +1,8 @@
 """Initial states and goals of planner episodes (paper Sec. IV.B), batched.
 
 Starts and goals come from pools of valid standing poses that the terrain provides
-(``Terrain.sample_standing_poses``; optionally restricted to named regions). A goal is accepted
+(``Terrain.sample_standing_poses``; optionally restricted to named regions; for training, a
+``focus_share`` of the starts may come from ``focus_regions``, a curriculum on the hard parts). A goal is accepted
 when its distance from the start lies in ``goal_distance_range_m`` (and, with ``course_axis``,
 when it lies further along that axis: "further along the course"). The base attitude is uniform
 within (roll, pitch, yaw) = ±``attitude_bounds_rad`` around the heading that faces the goal; the
@@ -9,7 +10,9 @@ feet are uniform in a ``foot_box_m`` square (base frame) around the nominal foot
 shoulders, their heights read from the raster. A draw is valid when every foot stands on flat
 ground (the ring probe of the foothold reward reads no height difference above 1 cm) that is
 not a gap (above ``floor_z_m`` and within ``gap_depth_m`` of the start's ground); invalid rows
-are redrawn (start, goal, attitude and feet), so no robot starts over a gap or an edge.
+are redrawn (start, goal, attitude and feet), so no robot starts over a gap or an edge. The base
+height is clamped into every foot's reach range in z, and with the env's transition check a draw
+must also be able to stand still (the phase to itself is feasible): "reachable standing positions".
 """
 
 from __future__ import annotations
@@ -20,15 +23,21 @@ import torch
 from deepgait_warp.planner.actions import NOMINAL_FEET_XY
 from deepgait_warp.planner.config import ActionConfig, EpisodeConfig
 from deepgait_warp.planner.state import PhaseBatch, rotation_from_euler
+from deepgait_warp.planner.support import reach_box
 
 MAX_ROUNDS = 50
 FLAT_TOLERANCE_M = 0.01
+# The start's base height keeps this margin inside every foot's reach range in z.
+REACH_MARGIN_M = 0.005
 _RING = torch.tensor([[np.cos(a), np.sin(a)] for a in np.arange(8) * np.pi / 4], dtype=torch.float32) * 0.04
 
 
 class EpisodeSampler:
-    def __init__(self, view, cfg: EpisodeConfig, action_cfg: ActionConfig, seed: int, device="cpu"):
+    def __init__(self, view, cfg: EpisodeConfig, action_cfg: ActionConfig, seed: int, device="cpu",
+                 stand_check=None):
+        """``stand_check(prev, nxt) -> status (N,)`` (0 = feasible): see ``sample``."""
         self.view = view
+        self.stand_check = stand_check
         self.cfg = cfg
         self.action_cfg = action_cfg
         self.device = torch.device(device)
@@ -42,6 +51,12 @@ class EpisodeSampler:
         else:
             goal, _ = view.standing_poses(self.rng, p, cfg.goal_region or None)
             self.goal_pool = torch.as_tensor(goal, dtype=torch.float32)
+        # Training curriculum: a pool per focus region, equal shares.
+        self.focus_pool = None
+        if cfg.focus_share > 0.0:
+            names = [r.strip() for r in cfg.focus_regions.split(",") if r.strip()]
+            pools = [view.standing_poses(self.rng, max(1, p // len(names)), name)[0] for name in names]
+            self.focus_pool = torch.as_tensor(np.concatenate(pools), dtype=torch.float32)
 
     def _uniform(self, shape, low, high) -> torch.Tensor:
         return low + (high - low) * torch.rand(shape, generator=self.gen)
@@ -64,6 +79,9 @@ class EpisodeSampler:
     def _draw(self, n: int):
         cfg = self.cfg
         start = self.start_pool[torch.randint(len(self.start_pool), (n,), generator=self.gen)]
+        if self.focus_pool is not None:
+            focus = torch.rand(n, generator=self.gen) < cfg.focus_share
+            start[focus] = self.focus_pool[torch.randint(len(self.focus_pool), (int(focus.sum()),), generator=self.gen)]
         goal = self.sample_goals(start)
         heading = torch.atan2(goal[:, 1] - start[:, 1], goal[:, 0] - start[:, 0])
         b = torch.tensor(cfg.attitude_bounds_rad)
@@ -82,30 +100,54 @@ class EpisodeSampler:
             & ((ring - z.unsqueeze(-1)).abs().amax(-1) <= FLAT_TOLERANCE_M)
         ).all(1)
         feet = torch.cat([xy, z.unsqueeze(-1)], -1)
-        return start, goal, euler, feet, valid
+        # On stairs the feet stand at different heights: the nominal height above their mean can
+        # lie outside the lowest foot's reach (then no motion at all leaves the start). Clamp the
+        # base into the z range every foot reaches; a start where that range is empty is redrawn.
+        lower, upper = reach_box(feet, torch.ones(n, 4, dtype=torch.bool), euler[:, 2])
+        z_lo, z_hi = lower[:, 2] + REACH_MARGIN_M, upper[:, 2] - REACH_MARGIN_M
+        base_z = torch.minimum(torch.maximum(z.mean(1) + cfg.nominal_base_height_m, z_lo), z_hi)
+        valid &= z_lo <= z_hi
+        timing = torch.stack([self._uniform((n,), *self.action_cfg.t_elapsed_range_s),
+                              self._uniform((n,), *self.action_cfg.t_switch_range_s)], 1)
+        return start, goal, euler, feet, base_z, timing, valid
 
-    def sample(self, n: int) -> tuple[PhaseBatch, torch.Tensor]:
-        """n initial phases (all four feet in contact, at rest) and their goals (n,3)."""
-        start, goal, euler, feet, valid = self._draw(n)
-        for _ in range(MAX_ROUNDS):
-            bad = (~valid).nonzero().flatten()
-            if bad.numel() == 0:
-                break
-            s2, g2, e2, f2, v2 = self._draw(int(bad.numel()))
-            start[bad], goal[bad], euler[bad], feet[bad], valid[bad] = s2, g2, e2, f2, v2
-        if not valid.all():
-            raise RuntimeError(f"planner: no valid initial state for {int((~valid).sum())} environments")
+    def _phase(self, start, euler, feet, base_z, timing) -> PhaseBatch:
+        n = start.shape[0]
         position = start.clone()
-        position[:, 2] = feet[..., 2].mean(1) + self.cfg.nominal_base_height_m
+        position[:, 2] = base_z
         phase = PhaseBatch(
             euler=euler,
             position=position,
             velocity=torch.zeros(n, 3),
             feet=feet,
             contacts=torch.ones(n, 4, dtype=torch.bool),
-            t_elapsed=self._uniform((n,), *self.action_cfg.t_elapsed_range_s),
-            t_switch=self._uniform((n,), *self.action_cfg.t_switch_range_s),
+            t_elapsed=timing[:, 0].clone(),
+            t_switch=timing[:, 1].clone(),
         )
-        dev = self.device
-        phase = PhaseBatch(**{k: v.to(dev) for k, v in phase.__dict__.items()})
-        return phase, goal.to(dev)
+        return PhaseBatch(**{k: v.to(self.device) for k, v in phase.__dict__.items()})
+
+    def sample(self, n: int) -> tuple[PhaseBatch, torch.Tensor]:
+        """n initial phases (all four feet in contact, at rest) and their goals (n,3).
+
+        With ``stand_check`` (the env's transition check), a draw is also valid only where
+        standing still (the phase to itself) is feasible: on stairs some geometrically valid
+        stances are outside the legs' reach, and no proposal at all could leave them."""
+        start, goal, euler, feet, base_z, timing, valid = self._draw(n)
+        checked = torch.zeros(n, dtype=torch.bool)
+        for _ in range(MAX_ROUNDS):
+            bad = (~valid).nonzero().flatten()
+            if bad.numel() == 0:
+                todo = (~checked).nonzero().flatten()
+                if self.stand_check is None or todo.numel() == 0:
+                    break
+                rows = self._phase(start[todo], euler[todo], feet[todo], base_z[todo], timing[todo])
+                valid[todo] = (self.stand_check(rows, rows) == 0).cpu()
+                checked[todo] = True
+                continue
+            s2, g2, e2, f2, z2, t2, v2 = self._draw(int(bad.numel()))
+            start[bad], goal[bad], euler[bad], feet[bad], base_z[bad], timing[bad], valid[bad] = (
+                s2, g2, e2, f2, z2, t2, v2)
+            checked[bad] = False
+        if not (valid & (checked | (self.stand_check is None))).all():
+            raise RuntimeError(f"planner: no valid initial state for {int((~valid).sum())} environments")
+        return self._phase(start, euler, feet, base_z, timing), goal.to(self.device)

@@ -32,6 +32,8 @@ def env_config_for(meta: dict | None, terrain: str, num_envs: int, seed: int, **
     if trained.get("terrain") == terrain and "terrain_seed" in trained:
         data["terrain_seed"] = trained["terrain_seed"]
     data.update(num_envs=num_envs, seed=seed, **overrides)
+    # The ESR is measured on the paper's start distribution, whatever curriculum trained the policy.
+    data["episode"] = dict(data["episode"], focus_regions="", focus_share=0.0)
     return from_dict(PlannerEnvConfig, data, where="planner")
 
 

@@ -10,12 +10,12 @@ import argparse
 import contextlib
 import json
 import math
-import sys
 import time
 
 import numpy as np
 import torch
 
+from deepgait_warp.cli_output import quiet_stdout
 from deepgait_warp.cli_types import int_at_least
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.sim.world import BACKENDS, DEFAULT_BACKEND
@@ -36,11 +36,6 @@ def _cpu_threads_for(backend: str, device: str | None):
         yield
     finally:
         torch.set_num_threads(prev)
-
-
-def _quiet_stdout(json_mode: bool):
-    """With --json, send library chatter (Warp's module-load lines) to stderr, keep stdout JSON."""
-    return contextlib.redirect_stdout(sys.stderr) if json_mode else contextlib.nullcontext()
 
 
 def _check_common(args) -> None:
@@ -100,7 +95,7 @@ def run_stand(terrain: str, num_envs: int, seconds: float, backend: str = DEFAUL
 
 def _run_for_cli(args, run, *run_args) -> dict:
     """Run a sim job with the CLI's thread and stdout settings; with --json, print its result."""
-    with _cpu_threads_for(args.backend, args.device), _quiet_stdout(args.json):
+    with _cpu_threads_for(args.backend, args.device), quiet_stdout(args.json):
         out = run(*run_args)
     if args.json:
         print(json.dumps(out, indent=2))

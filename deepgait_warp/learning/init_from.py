@@ -1,0 +1,36 @@
+"""Start a new training run from another run's checkpoint (``--init-from``).
+
+The new run folder gets a copy of the checkpoint (weights, optimiser state, iteration count)
+whose recorded env config is the *new* run's, so that ``train_policy(..., resume=True)``
+continues from it under the new settings (a resume proper refuses changed settings).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+
+from deepgait_warp.errors import UserInputError
+from deepgait_warp.learning.checkpoint import load_checkpoint, save_checkpoint
+from deepgait_warp.learning.run_dir import RunDir
+
+
+def seed_run_from_checkpoint(checkpoint: str, run_dir: str, resolved: dict, iterations: int, kind: str) -> Path:
+    """Put ``checkpoint`` (a ``kind`` training checkpoint) into the fresh ``run_dir``; returns its path."""
+    run = RunDir(Path(run_dir))
+    if run.latest_checkpoint() is not None:
+        raise UserInputError(f"--run-dir {run_dir!r} already holds checkpoints; --init-from needs a new folder")
+    state = load_checkpoint(checkpoint)
+    if state["meta"].get("kind") != kind:
+        raise UserInputError(f"--init-from: {checkpoint!r} is not a {kind} checkpoint")
+    if "optimizer_state_dict" not in state:
+        raise UserInputError(f"--init-from: {checkpoint!r} is a trimmed policy; expected a training checkpoint")
+    done = int(state["iteration"])
+    if done >= iterations:
+        raise UserInputError(f"--iterations: {iterations} is not above the {done} iterations of --init-from")
+    state["meta"] = dict(state["meta"], env_config=resolved, init_from=str(checkpoint))
+    state.setdefault("torch_rng_state", torch.get_rng_state())
+    path = run.checkpoint(done)
+    save_checkpoint(path, state)
+    return path
