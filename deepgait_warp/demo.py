@@ -37,7 +37,7 @@ def cmd_demo(args) -> int:
         _run(f"planner ESR on {terrain}", ["eval", "planner", "--terrain", terrain, "--episodes", episodes])
         _run(f"planned episode on {terrain}",
              ["plot", "plan", "--terrain", terrain, "--out", str(out / f"plan_{terrain}.png")])
-    _run("controller on flat_world", ["eval", "controller", "--terrain", "flat_world", "--episodes", "4"])
+    _run("controller on flat_world", ["eval", "controller", "--terrain", "flat_world", "--episodes", "8", "--num-envs", "8"])
     print(f"\ndemo done: pictures and files under {out}/")
     return 0
 

@@ -16,6 +16,7 @@ import platform
 
 import torch
 
+from deepgait_warp.cli_output import quiet_stdout
 from deepgait_warp.controller.bench import run_bench
 from deepgait_warp.controller.config import ControllerEnvConfig
 
@@ -27,7 +28,8 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    rows = [run_bench(ControllerEnvConfig(num_envs=n), steps=args.steps) for n in args.num_envs]
+    with quiet_stdout(args.json):
+        rows = [run_bench(ControllerEnvConfig(num_envs=n), steps=args.steps) for n in args.num_envs]
     if args.json:
         print(json.dumps({"machine": platform.processor() or platform.machine(), "rows": rows}, indent=2))
         return

@@ -71,6 +71,22 @@ def test_tiny_training_run_onnx_parity_resume_and_eval(tmp_path, capsys):
     assert a_pt.shape == (4, 12)
     assert torch.allclose(a_pt, a_onnx, atol=1e-5)
 
+    # A new run from that checkpoint under changed settings continues its iteration count.
+    run2 = tmp_path / "run2"
+    changed = tmp_path / "changed.toml"
+    changed.write_text("[controller.plan]\nstep_length_max_m = 0.2\n")
+    capsys.readouterr()
+    assert main(["train", "controller", "--iterations", "3", "--num-envs", "4", "--steps-per-env", "8",
+                 "--run-dir", str(run2), "--config", str(changed), "--init-from", str(ckpt)]) == 0
+    assert "it 3/3" in capsys.readouterr().out and (run2 / "checkpoints" / "model_00003.pt").is_file()
+    assert "step_length_max_m = 0.2" in (run2 / "config.toml").read_text()
+    assert main(["train", "controller", "--iterations", "2", "--num-envs", "4", "--run-dir", str(tmp_path / "r3"),
+                 "--init-from", str(ckpt)]) == 2                                          # not above 2 iterations
+    assert main(["train", "controller", "--iterations", "5", "--num-envs", "4", "--run-dir", str(run2),
+                 "--init-from", str(ckpt)]) == 2                                          # folder has checkpoints
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.startswith("deepgait: error:")]
+    assert len(lines) == 2
+
     capsys.readouterr()
     assert main(["eval", "controller", "--policy", str(run / "policy.onnx"), "--episodes", "2", "--num-envs", "2",
                  "--json", "--config", str(_short_episodes(tmp_path))]) == 0

@@ -182,3 +182,17 @@ def test_plan_from_real_support_phases_with_foot_height():
     plan = plan_from_support_phases(phases, foot_height_m=0.031)
     assert torch.allclose(plan.targets[:, 0, :, 2], torch.full((2, 4), 0.031))
     assert plan.durations[:, 0].tolist() == pytest.approx([0.5, 0.5])
+
+
+def test_default_nominal_stance_is_the_robots_default_stance():
+    # A plan whose nominal footholds differ from where the default joint angles put the feet
+    # asks every first step to move the foot back or sideways (measured on the shipped policy, 64
+    # episodes x 2 seeds: an 11 cm shorter, 2.6 cm narrower nominal stance gave a touchdown error of
+    # 0.16 m against 0.13 m, and 20-23 % of footholds reached against 23-25 %).
+    from deepgait_warp.robot.kinematics import default_stance, forward_kinematics
+
+    feet_b = forward_kinematics(default_stance(1))[0]
+    cfg = PlanConfig()
+    for k, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))):
+        assert abs(float(feet_b[k, 0]) - sx * cfg.nominal_foot_x_m) < 0.01
+        assert abs(float(feet_b[k, 1]) - sy * cfg.nominal_foot_y_m) < 0.01

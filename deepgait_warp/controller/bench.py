@@ -4,8 +4,9 @@
 so many resets: a worst case for the env), the bare physics of a policy step
 (``backend.step_control``: 4 PD steps) and a full ``env.step``, interleaved step by step
 so that load from other processes hits both alike; overhead = median(env step) /
-median(physics) - 1 (also given from the means). The parts (sensing, rewards,
-terminations, observation, a reset of the expected number of robots) are timed alone.
+median(physics) - 1 (also given from the means). The parts (sensing kernel, plan query,
+step kernel: rewards, terminations and metrics; observation kernel; a reset of the expected
+number of robots) are timed alone.
 The goal (issue #6) is overhead <= 30 % of the bare physics time.
 """
 
@@ -28,9 +29,6 @@ def _time(fn, repeats: int) -> float:
 
 def run_bench(cfg: ControllerEnvConfig, steps: int = 100, seed: int = 0) -> dict:
     from deepgait_warp.controller.env import ControllerEnv
-    from deepgait_warp.controller.observations import build_observation
-    from deepgait_warp.controller.rewards import reward_terms, total_reward
-    from deepgait_warp.controller.terminations import terminations
 
     env = ControllerEnv(cfg, seed=seed)
     n = env.num_envs
@@ -54,12 +52,12 @@ def run_bench(cfg: ControllerEnvConfig, steps: int = 100, seed: int = 0) -> dict
     mean_overhead = (sum(step_t) - sum(phys_t)) / sum(phys_t)
     state = env.backend.read_state()
     sense = _time(env.backend.read_state, steps)
-    fv = torch.zeros(n, 4, 3, device=env.device)
-    rew = _time(lambda: total_reward(reward_terms(state, env.targets, env.target_contacts, fv, env.contact_count,
-                                                  cfg.reward), cfg.reward), steps)
-    term = _time(lambda: terminations(state, env.episode_length_buf, env.max_episode_length, cfg.termination), steps)
-    obs = _time(lambda: build_observation(state, env.targets, env.target_contacts, env.eta, env.prev_targets,
-                                          env.default_joint_pos, cfg.obs_scale), steps)
+    counts, sums = env.contact_count.clone(), env.ep_sums.clone()   # the kernel updates these in place
+    rew = _time(lambda: env.kernels.step(state, env.targets, env.target_contacts, env.prev_feet,
+                                         env.episode_length_buf, env.time_s, counts, sums), steps)
+    obs = _time(lambda: env.kernels.observation(state, env.targets, env.target_contacts, env.eta,
+                                                env.prev_targets), steps)
+    query = _time(lambda: env.plan.query(env.time_s), steps)
     # Resets: the expected number per step at the maximum episode length (at least one robot).
     k = max(1, round(n / env.max_episode_length))
     ids = torch.arange(k, device=env.device)
@@ -71,8 +69,9 @@ def run_bench(cfg: ControllerEnvConfig, steps: int = 100, seed: int = 0) -> dict
         "overhead_share": overhead / physics,
         "overhead_share_of_means": mean_overhead,
         "resets_per_step": resets / steps,
-        "parts_ms": {"sensing": sense * 1e3, "rewards": rew * 1e3, "terminations": term * 1e3,
-                     "observations": obs * 1e3, f"reset_{k}_robots": reset * 1e3},
+        "parts_ms": {"sensing": sense * 1e3, "plan_query": query * 1e3,
+                     "rewards_terminations_metrics": rew * 1e3, "observations": obs * 1e3,
+                     f"reset_{k}_robots": reset * 1e3},
         "env_steps_per_s": n / step, "physics_only_steps_per_s": n / physics,
         "goal_overhead_share": 0.30,
     }

@@ -1,7 +1,8 @@
 """``deepgait train|eval|bench controller``: train, evaluate and benchmark the gait controller.
 
     deepgait train controller --terrain flat_world --num-envs 64 --iterations 300 --run-dir runs/gc [--resume]
-    deepgait eval controller [--policy FILE] --terrain flat_world --episodes 32 [--json]
+                              [--plans FILE.npz [--plans-share 0.5]]
+    deepgait eval controller [--policy FILE] --terrain flat_world --episodes 32 [--plans FILE.npz] [--json]
     deepgait bench controller [--num-envs 64] [--json]
 
 ``train``, ``eval`` and ``bench`` are groups shared with other parts (the planner); this
@@ -10,15 +11,24 @@ module adds its ``controller`` target to them through the cli's register_<group>
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 from pathlib import Path
 
+from deepgait_warp.cli_output import quiet_stdout
 from deepgait_warp.cli_types import int_at_least
 from deepgait_warp.errors import UserInputError
 
 
-
+def _share(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number; expected a share in [0, 1]") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"{value} is out of range; expected a share in [0, 1]")
+    return value
 
 
 def _common(p, default_envs: int) -> None:
@@ -39,6 +49,13 @@ def register_train(train_subparsers) -> None:
     t.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
     t.add_argument("--steps-per-env", type=int_at_least(1), default=24,
                    help="rollout length per iteration (default 24)")
+    t.add_argument("--init-from", default=None, metavar="CHECKPOINT",
+                   help="start a new run from another controller run's checkpoint (e.g. under changed env "
+                        "settings); its iterations count towards --iterations")
+    t.add_argument("--plans", default=None, metavar="FILE.npz",
+                   help="also train on planner rollouts from this file (deepgait plans export)")
+    t.add_argument("--plans-share", type=_share, default=None,
+                   help="share of resets that draw a plan from --plans (default 0.5; the rest: the cyclic generator)")
     t.set_defaults(func=cmd_train)
 
 
@@ -48,6 +65,8 @@ def register_eval(eval_subparsers) -> None:
     e.add_argument("--policy", default=None, help="a .pt checkpoint or .onnx file (default: the shipped flat-world policy)")
     e.add_argument("--episodes", type=int_at_least(1), default=16, help="episodes to run (default 16)")
     e.add_argument("--zero-policy", action="store_true", help="baseline: zero actions (hold the default stance)")
+    e.add_argument("--plans", default=None, metavar="FILE.npz",
+                   help="track planner rollouts from this file (deepgait plans export) instead of cyclic plans")
     e.add_argument("--json", action="store_true", help="print the metrics as JSON")
     e.set_defaults(func=cmd_eval)
 
@@ -64,23 +83,14 @@ def register_bench(bench_subparsers) -> None:
 def env_config(args):
     """The env config from the defaults, an optional --config file and the flags."""
     import dataclasses
-    import tomllib
 
-    from deepgait_warp.config import from_dict
+    from deepgait_warp.config import from_dict, read_toml_table
     from deepgait_warp.controller.config import ControllerEnvConfig
 
-    data: dict = {}
-    if args.config is not None:
-        path = Path(args.config)
-        if not path.is_file():
-            raise UserInputError(f"--config: {str(path)!r} does not exist; expected a TOML file")
-        try:
-            doc = tomllib.loads(path.read_text())
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise UserInputError(f"--config: {str(path)!r} is not valid TOML ({exc})") from None
-        data = doc.get("controller", doc.get("env", doc))
+    data = read_toml_table(args.config, "controller") if args.config is not None else {}
     cfg = from_dict(ControllerEnvConfig, data, where="controller")
     cfg = dataclasses.replace(cfg, terrain=args.terrain, num_envs=args.num_envs, device=args.device)
+    cfg = _with_plans(cfg, args)
     _check_terrain(cfg.terrain)
     if cfg.device == "cuda":
         import torch
@@ -88,6 +98,25 @@ def env_config(args):
         if not torch.cuda.is_available():
             raise UserInputError("--device: 'cuda' is not available on this machine; expected 'cpu'")
     return cfg
+
+
+def _with_plans(cfg, args):
+    """--plans / --plans-share into cfg.plan (train: share 0.5 unless given; eval: 1.0). The path is
+    stored absolute, so the run's config.toml still finds the file from elsewhere."""
+    import dataclasses
+
+    plans, share = getattr(args, "plans", None), getattr(args, "plans_share", None)
+    if plans is None:
+        if share is not None:
+            raise UserInputError("--plans-share: needs --plans FILE.npz; expected both or neither")
+        return cfg
+    path = Path(plans)
+    if not path.is_file():
+        raise UserInputError(f"--plans: {plans!r} does not exist; expected a .npz file from 'deepgait plans export'")
+    if share is None:
+        share = 0.5 if hasattr(args, "plans_share") else 1.0
+    plan = dataclasses.replace(cfg.plan, library_path=str(path.resolve()), library_share=share)
+    return dataclasses.replace(cfg, plan=plan)
 
 
 def _check_terrain(name: str) -> None:
@@ -123,6 +152,7 @@ def cmd_train(args) -> int:
     from deepgait_warp.config import to_dict
     from deepgait_warp.controller.env import ControllerEnv
     from deepgait_warp.learning import train_policy
+    from deepgait_warp.learning.init_from import seed_run_from_checkpoint
 
     cfg = env_config(args)
     _cpu_threads(cfg)
@@ -130,8 +160,14 @@ def cmd_train(args) -> int:
     run_dir = Path(args.run_dir)
     if run_dir.exists() and not run_dir.is_dir():
         raise UserInputError(f"--run-dir: {str(run_dir)!r} is a file; expected a folder")
+    resume = args.resume
+    if args.init_from is not None:
+        if resume:
+            raise UserInputError("--init-from: cannot be combined with --resume; resume the new run without it")
+        seed_run_from_checkpoint(args.init_from, str(run_dir), resolved, args.iterations, kind="controller")
+        resume = True
     env = ControllerEnv(cfg, seed=args.seed)
-    train_policy(env, train_config(args.steps_per_env), run_dir, args.iterations, resume=args.resume,
+    train_policy(env, train_config(args.steps_per_env), run_dir, args.iterations, resume=resume,
                  seed=args.seed, kind="controller", resolved_config=resolved)
     return 0
 
@@ -153,17 +189,23 @@ def cmd_eval(args) -> int:
 
     if args.zero_policy and args.policy is not None:
         raise UserInputError("--zero-policy: not allowed together with --policy; expected one of them")
-    policy = None if args.zero_policy else _load(args.policy)
+    with quiet_stdout(args.json):
+        policy = None if args.zero_policy else _load(args.policy)
     cfg = env_config(args)
     _cpu_threads(cfg)
-    out = evaluate(policy, cfg, args.episodes, seed=args.seed)
+    with quiet_stdout(args.json):
+        out = evaluate(policy, cfg, args.episodes, seed=args.seed)
     out["policy"] = "zero actions" if policy is None else str(policy.source)
+    out["plans"] = cfg.plan.library_path or None  # None: the cyclic generator
+    out["plans_share"] = cfg.plan.library_share
     if args.json:
         clean = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}
         print(json.dumps(clean, indent=2))  # NaN (e.g. no touchdowns) becomes null
     else:
         print(f"policy {out['policy']} on {out['terrain']}: {out['episodes']} episodes, "
               f"{out['sim_time_s']:.0f} s robot time")
+        if cfg.plan.library_path:
+            print(f"  plans: {100 * cfg.plan.library_share:.0f} % from {cfg.plan.library_path}")
         print(f"  footholds reached (5 cm, at touchdown): {out['footholds_reached_share']:.3f} "
               f"of {out['touchdowns']} touchdowns")
         print(f"  mean foothold error at touchdown: {out['touchdown_error_m']:.3f} m; "
@@ -179,7 +221,8 @@ def cmd_bench(args) -> int:
 
     cfg = env_config(args)
     _cpu_threads(cfg)
-    out = run_bench(cfg, steps=args.steps, seed=args.seed)
+    with quiet_stdout(args.json):
+        out = run_bench(cfg, steps=args.steps, seed=args.seed)
     if args.json:
         print(json.dumps(out, indent=2))
     else:

@@ -6,7 +6,8 @@ field metadata (see ``deepgait_warp.config``). Load from a TOML table with
 
 Sections:
 
-- ``PlanConfig``: the built-in cyclic phase-plan generator (``phase_plan.py``).
+- ``PlanConfig``: the built-in cyclic phase-plan generator (``phase_plan.py``) and the share
+  of resets that draw a planner rollout from a plan library instead (``plan_library.py``).
 - ``RewardConfig``: the weights of Eq. (4) (paper, Table II caption) and the shape
   parameters of each term (``rewards.py``, formulas in ``docs/controller.md``).
 - ``TerminationConfig``: attitude limit (``terminations.py``).
@@ -41,13 +42,21 @@ class PlanConfig:
     stance_duration_max_s: float = field(default=0.3, metadata=bounds(0.02, 2.0))
     # Uniform xy bias added to every target foothold (the excerpt's "[-0.1, 1.0]" read as +-0.1 m).
     foothold_bias_m: float = field(default=0.1, metadata=bounds(0.0, 0.3))
-    # Nominal stance of the feet in the base's yaw frame (x, y of LF; mirrored for the others).
-    nominal_foot_x_m: float = field(default=0.34, metadata=bounds(0.1, 0.6))
-    nominal_foot_y_m: float = field(default=0.22, metadata=bounds(0.05, 0.5))
+    # Nominal stance of the feet in the base's yaw frame (x, y of LF; mirrored for the others):
+    # where the default joint angles put the feet (0.451, 0.246), so that zero actions hold it.
+    nominal_foot_x_m: float = field(default=0.45, metadata=bounds(0.1, 0.6))
+    nominal_foot_y_m: float = field(default=0.25, metadata=bounds(0.05, 0.5))
     # Extra time the plan covers beyond the episode (so it never runs out).
     margin_s: float = field(default=2.0, metadata=bounds(0.0, 60.0))
+    # Plans from planner rollouts: a file written by `deepgait plans export` ("" = none) and
+    # the share of resets that draw their plan and spawn pose from it (the rest: the generator).
+    library_path: str = ""
+    library_share: float = field(default=0.0, metadata=bounds(0.0, 1.0))
 
     def check(self, where: str) -> None:
+        if self.library_share > 0.0 and not self.library_path:
+            raise UserInputError(f"{where}.library_share: {self.library_share!r} needs {where}.library_path; "
+                                 f"expected a plan file (deepgait plans export) or library_share = 0")
         for lo, hi in (("step_length_min_m", "step_length_max_m"),
                        ("swing_duration_min_s", "swing_duration_max_s"),
                        ("stance_duration_min_s", "stance_duration_max_s")):

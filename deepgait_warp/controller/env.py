@@ -3,7 +3,9 @@
 Per policy step (100 Hz): actions a (N, 12) -> joint targets
 ``q* = q_default + action_scale * clip(a, +-clip_actions)``, held for 4 PD steps of 2.5 ms
 (400 Hz) by the backend; then the state is read once, and rewards (Eq. 4), terminations
-and the observation (Eq. 3) are computed in torch over all robots. Finished robots are
+and the observation (Eq. 3) are computed over all robots in two Warp kernels
+(``step_kernels.py``; the torch functions of ``rewards.py``, ``terminations.py`` and
+``observations.py`` are their reference, checked against them in the tests). Finished robots are
 reset (pose, joints, a fresh phase plan) without touching the others.
 
 The backend is the physics: anything with ``num_envs``, ``device``,
@@ -27,10 +29,11 @@ import torch
 from tensordict import TensorDict
 
 from deepgait_warp.controller.config import ControllerEnvConfig
-from deepgait_warp.controller.observations import RobotState, build_observation
-from deepgait_warp.controller.phase_plan import HeightFn, PhasePlan, generate_cyclic_plans
-from deepgait_warp.controller.rewards import TERMS, reach_flags, reward_terms, total_reward
-from deepgait_warp.controller.terminations import terminations
+from deepgait_warp.controller.phase_plan import HeightFn, PhasePlan, generate_cyclic_plans, select_plans
+from deepgait_warp.controller.plan_library import load_plan_library
+from deepgait_warp.controller.rewards import TERMS
+from deepgait_warp.controller.step_kernels import StepKernels
+from deepgait_warp.robot.kinematics import inverse_kinematics
 from deepgait_warp.sim.sensing import quat_to_rotmat
 
 try:  # rsl-rl's abstract base; the env works without it too
@@ -69,6 +72,9 @@ class ControllerEnv(VecEnv):
         """``height_fn``: ground height at xy (None: flat at z = 0). ``pose_sampler(gen, M)``:
         (xy (M,2), yaw (M,)) standing spots (None: the origin)."""
         self.cfg = cfg
+        # Plans from planner rollouts (plan_library.py), read first so that a bad file fails fast.
+        self.plan_library = (load_plan_library(cfg.plan.library_path, cfg.terrain, cfg.terrain_seed)
+                             if cfg.plan.library_path else None)
         self.backend = backend if backend is not None else make_backend(cfg, seed)
         self.num_envs = n = int(self.backend.num_envs)
         self.device = torch.device(self.backend.device)
@@ -80,12 +86,15 @@ class ControllerEnv(VecEnv):
         self.foot_height_m = float(getattr(self.backend, "foot_point_height_m", 0.0))
         self.gen = torch.Generator(device=self.device).manual_seed(int(seed))
         dev = self.device
+        if self.plan_library is not None:
+            self.plan_library = self.plan_library.to(dev)
         self.default_joint_pos = self.backend.default_joint_pos.to(dev).float()
         self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=dev)
         self.time_s = torch.zeros(n, device=dev)
         self.prev_targets = self.default_joint_pos.expand(n, 12).clone()
-        self.contact_count = torch.zeros(n, 4, dtype=torch.long, device=dev)
-        self.ep_sums = {k: torch.zeros(n, device=dev) for k in TERMS}
+        self.contact_count = torch.zeros(n, 4, dtype=torch.int32, device=dev)
+        self.ep_sums = torch.zeros(n, len(TERMS), device=dev)   # per-episode sums of each reward term
+        self.kernels = StepKernels(cfg, n, dev, self.default_joint_pos)
         self.ep_td = torch.zeros(n, device=dev)
         self.ep_td_hit = torch.zeros(n, device=dev)
         self.ep_agree = torch.zeros(n, device=dev)
@@ -119,13 +128,13 @@ class ControllerEnv(VecEnv):
         self.episode_length_buf += 1
         self.time_s += self.dt
         state = self.backend.read_state()
-        foot_vel = (state.feet_w - self.prev_feet) / self.dt
-        self.contact_count = torch.where(state.contacts, self.contact_count + 1, torch.zeros_like(self.contact_count))
         _, targets, target_contacts, eta = self.plan.query(self.time_s)
-        terms = reward_terms(state, targets, target_contacts, foot_vel, self.contact_count, cfg.reward)
-        reward = total_reward(terms, cfg.reward)
-        flags = terminations(state, self.episode_length_buf, self.max_episode_length, cfg.termination)
-        log = self._track(state, targets, target_contacts, terms, flags)
+        # Rewards, terminations, contact counters and metrics of all robots in one kernel.
+        terms, reward, flag_cols, per_env = self.kernels.step(
+            state, targets, target_contacts, self.prev_feet, self.episode_length_buf, self.time_s,
+            self.contact_count, self.ep_sums)
+        flags = self._flags(flag_cols)
+        log = self._track(terms, per_env)
 
         done = flags["done"]
         extras = {"time_outs": flags["time_out"], "log": log}
@@ -145,7 +154,10 @@ class ControllerEnv(VecEnv):
 
     # -- resets ------------------------------------------------------------------------------
     def reset_idx(self, env_ids: torch.Tensor) -> None:
-        """Reset robots ``env_ids`` (pose, joints, plan, buffers); the others are untouched."""
+        """Reset robots ``env_ids`` (pose, joints, plan, buffers); the others are untouched.
+
+        Plans come from the cyclic generator or, for a ``cfg.plan.library_share`` of the robots,
+        from planner rollouts in ``cfg.plan.library_path`` (those spawn at their episode's start)."""
         m = int(env_ids.numel())
         if m == 0:
             return
@@ -160,23 +172,42 @@ class ControllerEnv(VecEnv):
         else:
             xy = torch.zeros(m, 2, device=dev)
             yaw = uni(rc.yaw_range_rad, m)
+        # Library robots spawn where their planner episode started.
+        lib_rows, lib_plan, xy, yaw = self._library_plans(m, xy, yaw)
         roll, pitch = uni(rc.roll_pitch_range_rad, m), uni(rc.roll_pitch_range_rad, m)
         quat = quat_from_euler(roll, pitch, yaw)
-        joints = self.default_joint_pos + uni(rc.joint_noise_rad, m, 12)
-        # Initial footholds: the default-stance feet under the spawned (yawed) base, on the ground.
-        c, s = torch.cos(yaw).unsqueeze(1), torch.sin(yaw).unsqueeze(1)
-        fb = self._stance_feet_b.unsqueeze(0)
+        noise = uni(rc.joint_noise_rad, m, 12)
+        # Stance feet in the base frame: the default stance, or for library robots their plan's
+        # first footholds (the planner's stance, ~10 cm narrower and shorter) at the default
+        # stance height, reached by inverse kinematics, so that they start on their first targets.
+        fb = self._stance_feet_b.expand(m, 4, 3).clone()
+        joints = self.default_joint_pos.expand(m, 12).clone()
+        c, s = torch.cos(yaw).view(m, 1), torch.sin(yaw).view(m, 1)
+        if lib_rows is not None and bool(lib_rows.any()):
+            d = lib_plan.footholds[:, 0, :, :2] - xy[lib_rows].unsqueeze(1)
+            cl, sl = c[lib_rows], s[lib_rows]
+            fb[lib_rows, :, 0] = cl * d[..., 0] + sl * d[..., 1]
+            fb[lib_rows, :, 1] = -sl * d[..., 0] + cl * d[..., 1]
+            joints[lib_rows] = inverse_kinematics(fb[lib_rows], self.cfg.reset.shank_length_m or None)[0].float()
+        joints = joints + noise
+        # Initial footholds: those stance feet under the spawned (yawed) base, on the ground.
         feet_xy = xy.unsqueeze(1) + torch.stack([c * fb[..., 0] - s * fb[..., 1], s * fb[..., 0] + c * fb[..., 1]], -1)
         ground = self._ground(feet_xy)                                          # (M, 4)
         feet = torch.cat([feet_xy, (ground + self.foot_height_m).unsqueeze(-1)], -1)
-        # Spawn height: every default-stance foot of the tilted base above the ground under
-        # it by spawn_clearance_m, plus a margin for the joint noise (0.3 m lever).
-        feet_z = torch.einsum("mj,kj->mk", quat_to_rotmat(quat)[:, 2, :], self._stance_feet_b)
+        # Spawn height: every stance foot of the tilted base above the ground under it by
+        # spawn_clearance_m, plus a margin for the joint noise (0.3 m lever).
+        feet_z = torch.einsum("mj,mkj->mk", quat_to_rotmat(quat)[:, 2, :], fb)
         z = ((ground - feet_z).max(1).values + self.foot_height_m + rc.spawn_clearance_m
              + 0.3 * math.sin(rc.joint_noise_rad))
         self.backend.reset(env_ids, torch.cat([xy, z.unsqueeze(1)], 1), quat, joints)
-        plan = generate_cyclic_plans(self.cfg.plan, feet, xy, yaw, self.cfg.episode_length_s, g, self.height_fn,
-                                     self.foot_height_m)
+        if lib_rows is None:
+            plan = generate_cyclic_plans(self.cfg.plan, feet, xy, yaw, self.cfg.episode_length_s, g, self.height_fn,
+                                         self.foot_height_m)
+        else:
+            cyc = ~lib_rows
+            plan = select_plans(lib_rows, lib_plan, generate_cyclic_plans(
+                self.cfg.plan, feet[cyc], xy[cyc], yaw[cyc], self.cfg.episode_length_s, g, self.height_fn,
+                self.foot_height_m))
         if self.plan is None:
             self.plan = plan
         else:
@@ -186,11 +217,24 @@ class ControllerEnv(VecEnv):
         self.time_s[env_ids] = 0.0
         self.prev_targets[env_ids] = joints
         self.contact_count[env_ids] = 0
-        for v in self.ep_sums.values():
-            v[env_ids] = 0.0
+        self.ep_sums[env_ids] = 0.0
         self.ep_td[env_ids] = 0.0
         self.ep_td_hit[env_ids] = 0.0
         self.ep_agree[env_ids] = 0.0
+
+    def _library_plans(self, m: int, xy: torch.Tensor, yaw: torch.Tensor):
+        """Which of ``m`` resets draw a library plan ((M,) bool, from ``self.gen``), their plans, and
+        the spawn xy/yaw with those rows replaced by their episodes' start poses. Without a library
+        or at share 0 it draws nothing (rows and plan None), so such runs repeat cyclic-only ones."""
+        share = self.cfg.plan.library_share
+        if self.plan_library is None or share <= 0.0:
+            return None, None, xy, yaw
+        rows = torch.rand(m, device=self.device, generator=self.gen) < share
+        hold_s = self.cfg.episode_length_s + self.cfg.plan.margin_s
+        plan, lib_xy, lib_yaw, _ = self.plan_library.sample(int(rows.sum()), self.gen, self.foot_height_m, hold_s)
+        xy, yaw = xy.clone(), yaw.clone()
+        xy[rows], yaw[rows] = lib_xy, lib_yaw
+        return rows, plan, xy, yaw
 
     def set_plans(self, plan: PhasePlan, env_ids: torch.Tensor | None = None) -> None:
         """Track an external plan (e.g. from ``plan_from_support_phases``) from now on."""
@@ -216,44 +260,33 @@ class ControllerEnv(VecEnv):
         _, self.targets, self.target_contacts, self.eta = self.plan.query(self.time_s)
 
     def _observe(self) -> torch.Tensor:
-        return build_observation(self.state, self.targets, self.target_contacts, self.eta, self.prev_targets,
-                                 self.default_joint_pos, self.cfg.obs_scale)
+        """Eq. (3) for all robots (one kernel; ``observations.build_observation`` is the reference)."""
+        return self.kernels.observation(self.state, self.targets, self.target_contacts, self.eta, self.prev_targets)
 
-    def _track(self, state: RobotState, targets, target_contacts, terms, flags) -> dict:
-        """Update episode and global tracking metrics; return the per-step log."""
-        cfg = self.cfg
-        err = targets - state.feet_w
-        hit = reach_flags(err, cfg.reward)
-        counted = (self.time_s >= cfg.reset.metrics_skip_s).unsqueeze(1)
-        touchdown = (self.contact_count == 1) & counted
-        agree_k = state.contacts == target_contacts
-        agree = agree_k.float().mean(1)
-        stance = target_contacts & state.contacts
-        swing_target = ~target_contacts
-        xy_err = err[..., :2].norm(dim=-1)
-        term_stack = torch.stack([terms[k] for k in TERMS])
-        for i, k in enumerate(TERMS):
-            self.ep_sums[k] += term_stack[i]
-        td_hit = touchdown & hit
-        self.ep_td += touchdown.sum(1)
-        self.ep_td_hit += td_hit.sum(1)
-        self.ep_agree += agree
-        # All global sums in one vector add (METRICS order).
-        per_env = torch.stack([
-            touchdown.sum(1).float(), td_hit.sum(1).float(), (xy_err * touchdown).sum(1), agree,
-            torch.ones_like(agree), (swing_target & ~state.contacts).sum(1).float(), swing_target.sum(1).float(),
-            flags["terminated"].float(), flags["done"].float(), torch.full_like(agree, self.dt),
-            (xy_err * stance).sum(1), stance.sum(1).float()])
-        self._metric_vec += per_env.sum(1).double()
-        means = term_stack.mean(1)
+    @staticmethod
+    def _flags(cols: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The kernel's (N, 4) int flags as the bool dict of ``terminations.terminations``."""
+        attitude, contact, time_out, terminated = cols.bool().unbind(1)
+        return {"attitude": attitude, "contact": contact, "time_out": time_out, "terminated": terminated,
+                "done": terminated | time_out}
+
+    def _track(self, terms: torch.Tensor, per_env: torch.Tensor) -> dict:
+        """Accumulate episode and global tracking metrics (``per_env``: (N, len(METRICS)) from the
+        step kernel); return the per-step log."""
+        self.ep_td += per_env[:, 0]
+        self.ep_td_hit += per_env[:, 1]
+        self.ep_agree += per_env[:, 3]
+        self._metric_vec += per_env.sum(0).double()
+        means = terms.mean(0).unbind(0)
         log = {f"/reward/{k}": means[i] for i, k in enumerate(TERMS)}
-        log["/track/contact_agreement"] = agree.mean()
-        log["/track/terminated"] = flags["terminated"].float().mean()
+        log["/track/contact_agreement"] = per_env[:, 3].mean()
+        log["/track/terminated"] = per_env[:, 7].mean()
         return log
 
     def _episode_summary(self, ids: torch.Tensor, flags: dict) -> dict[str, torch.Tensor]:
         steps = self.episode_length_buf[ids].float().clamp(min=1)
-        out = {f"{k}_per_step": self.ep_sums[k][ids] / steps for k in TERMS}
+        sums = self.ep_sums[ids] / steps.unsqueeze(1)
+        out = {f"{k}_per_step": sums[:, i] for i, k in enumerate(TERMS)}
         out["length_s"] = steps * self.dt
         out["fell"] = flags["terminated"][ids].float()
         out["contact_agreement"] = self.ep_agree[ids] / steps

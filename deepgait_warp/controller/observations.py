@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import torch
 
+from deepgait_warp.columns import column_slices
 from deepgait_warp.controller.config import ObsScaleConfig
 
 OBS_LAYOUT: tuple[tuple[str, int], ...] = (
@@ -33,11 +34,7 @@ OBS_DIM = sum(size for _, size in OBS_LAYOUT)
 
 def obs_slices() -> dict[str, slice]:
     """Name -> slice of the flat observation vector."""
-    out, i = {}, 0
-    for name, size in OBS_LAYOUT:
-        out[name] = slice(i, i + size)
-        i += size
-    return out
+    return column_slices(OBS_LAYOUT)
 
 
 @dataclass
@@ -54,6 +51,18 @@ class RobotState:
     contacts: torch.Tensor        # (N, 4) bool
     joint_torque: torch.Tensor    # (N, 12) N m
     base_collision: torch.Tensor  # (N,) bool: base or another non-foot body touches terrain
+    # (N, 71) float32 rows in ``deepgait_warp.sim.state_kernel.STATE_LAYOUT`` order, of which the
+    # fields above are views, when the backend read them that way (None: ``packed_rows`` builds it).
+    packed: torch.Tensor | None = None
+
+    def packed_rows(self) -> torch.Tensor:
+        """The state as (N, 71) float32 rows in STATE_LAYOUT order (what the Warp kernels read)."""
+        if self.packed is not None:
+            return self.packed
+        n = self.base_pos_w.shape[0]
+        parts = (self.base_pos_w, self.base_rot_w, self.lin_vel_b, self.ang_vel_b, self.joint_pos, self.joint_vel,
+                 self.feet_w, self.contacts, self.joint_torque, self.base_collision)
+        return torch.cat([x.reshape(n, -1).float() for x in parts], dim=1)
 
 
 def world_to_base(rot_w: torch.Tensor, vec_w: torch.Tensor) -> torch.Tensor:

@@ -21,6 +21,9 @@ Sources of plans:
   z follows the terrain (``height_fn``).
 - ``plan_from_support_phases`` - a sequence of batched ``SupportPhase`` (e.g. from a
   gait-planner rollout) as a plan.
+- ``plan_library.PlanLibrary.sample`` - planner rollouts read from a file.
+
+``select_plans`` joins two batches of plans row by row (e.g. library and cyclic robots).
 
 Everything is batched over environments; the only Python loops run over phases.
 """
@@ -131,6 +134,22 @@ class PhasePlan:
     def truncated(self, num_phases: int) -> "PhasePlan":
         return PhasePlan.build(self.footholds[:, :num_phases], self.contacts[:, :num_phases],
                                self.durations[:, :num_phases], self.t0.clone())
+
+
+def select_plans(take_a: torch.Tensor, a: PhasePlan, b: PhasePlan) -> PhasePlan:
+    """One plan per row of the (M,) bool mask ``take_a``: rows where it is true take ``a``'s plans
+    (``take_a.sum()`` of them, in order), the others ``b``'s; the shorter plans are padded
+    (``PhasePlan.padded``) to the longer one's phase count."""
+    p = max(a.num_phases, b.num_phases)
+    a, b = a.padded(p), b.padded(p)
+    m = int(take_a.numel())
+    parts = {}
+    for name in ("footholds", "contacts", "durations", "targets", "t0"):
+        xa, xb = getattr(a, name), getattr(b, name)
+        out = torch.empty((m, *xa.shape[1:]), dtype=xa.dtype, device=xa.device)
+        out[take_a], out[~take_a] = xa, xb
+        parts[name] = out
+    return PhasePlan(**parts)
 
 
 def phases_per_cycle(gait: str) -> int:

@@ -19,6 +19,7 @@ from deepgait_warp.controller.observations import RobotState
 from deepgait_warp.robot.anymal_b import ANYMAL_B
 from deepgait_warp.robot.kinematics import forward_kinematics
 from deepgait_warp.robot.model import NON_FOOT_GEOMS
+from deepgait_warp.sim.state_kernel import RobotStateReader, state_columns
 
 
 POSE_POOL = 4096
@@ -39,7 +40,8 @@ class SimBackend:
         self.device = torch.device(self.sim.device)
         self.default_joint_pos = self.sim.default_joint_pos[0].float()
         keep = [i for i, g in enumerate(NON_FOOT_GEOMS) if not g.endswith("_tube")]
-        self._body_cols = torch.tensor(keep, device=self.device)
+        self._state_reader = RobotStateReader(self.sim, keep)
+        self._cols = state_columns()
         self._raster = self.terrain.raster(0.04)
         self._rng = np.random.default_rng(seed)
         self._pool = None
@@ -53,18 +55,16 @@ class SimBackend:
         self.sim.step_control(joint_targets.to(self.sim.dtype))
 
     def read_state(self) -> RobotState:
-        s = self.sim
-        rot = s.base_rotmat_w                       # computed once (the Sim's properties recompute it)
-        q = s.joint_pos
-        feet_b = forward_kinematics(q, s.shank_length_m)
-        pos = s.base_pos_w
-        f = lambda x: x.float()  # noqa: E731
+        """The robots' state as float32 views of one fresh tensor, filled by one Warp kernel
+        (``deepgait_warp.sim.state_kernel``; the Sim's torch properties give the same values)."""
+        raw, c, n = self._state_reader.read(), self._cols, self.num_envs
         return RobotState(
-            base_pos_w=f(pos), base_rot_w=f(rot), lin_vel_b=f(torch.einsum("nji,nj->ni", rot, s.base_lin_vel_w)),
-            ang_vel_b=f(s.base_ang_vel_b), joint_pos=f(q), joint_vel=f(s.joint_vel),
-            feet_w=f(pos[:, None, :] + torch.einsum("nij,nkj->nki", rot, feet_b)),
-            contacts=s.foot_contact.clone(), joint_torque=f(s.joint_torque),
-            base_collision=s.body_contact[:, self._body_cols].any(dim=1),
+            base_pos_w=raw[:, c["base_pos_w"]], base_rot_w=raw[:, c["base_rot_w"]].view(n, 3, 3),
+            lin_vel_b=raw[:, c["lin_vel_b"]], ang_vel_b=raw[:, c["ang_vel_b"]],
+            joint_pos=raw[:, c["joint_pos"]], joint_vel=raw[:, c["joint_vel"]],
+            feet_w=raw[:, c["feet_w"]].view(n, 4, 3), contacts=raw[:, c["contacts"]] > 0.5,
+            joint_torque=raw[:, c["joint_torque"]], base_collision=raw[:, c["base_collision"]].squeeze(1) > 0.5,
+            packed=raw,
         )
 
     def reset(self, env_ids: torch.Tensor, base_pos: torch.Tensor, base_quat_wxyz: torch.Tensor,

@@ -1,0 +1,149 @@
+"""Phase plans from planner rollouts: a file of phase sequences, read with numpy and torch only.
+
+The controller sees phase plans, never the planner: ``deepgait plans export`` (in
+``deepgait_warp.planner.rollouts``, where the file format is described) writes E episodes of
+accepted support phases; this module validates such a file against the controller's terrain and
+turns episodes into ``PhasePlan``s. No planner module is imported here.
+
+Sampling rule (``PlanLibrary.sample``), for M robots being reset:
+
+- each robot draws an episode uniformly (with replacement) from the file, with the env's generator;
+- it spawns at the episode's initial base xy and yaw, so the plan's footholds (world positions on
+  that terrain) lie around it; the spawn height and roll/pitch/joint noise are the env's own;
+- phase s of the plan has the episode's footholds + ``foot_height_m`` in z (targets refer to the
+  foot point the backend reports), its contacts, and lasts t_elapsed + t_switch; the clock starts
+  at the first phase's reference instant (t0 = its t_elapsed), as in ``plan_from_support_phases``;
+- after the episode's last valid phase the plan holds that phase's footholds as an all-feet
+  stance for ``hold_s`` (the env passes episode_length_s + margin_s, so a short episode never
+  runs out of plan);
+- no foothold bias: unlike the cyclic generator's targets, the planner chose these footholds on
+  the terrain (away from edges and gaps); a random shift would undo that and leave z wrong.
+"""
+
+from __future__ import annotations
+
+import zipfile
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from deepgait_warp.controller.phase_plan import PhasePlan
+from deepgait_warp.errors import UserInputError
+
+# The file format this reader understands (deepgait_warp.planner.rollouts.LIBRARY_VERSION).
+LIBRARY_VERSION = 1
+ARRAY_KEYS = ("footholds", "contacts", "t_elapsed", "t_switch", "num_phases", "start_pose", "reached")
+META_KEYS = ("terrain", "terrain_seed", "version")
+
+
+@dataclass
+class PlanLibrary:
+    """E episodes of up to P phases (shapes as in the file; tensors on one device)."""
+
+    footholds: torch.Tensor    # (E, P, 4, 3) m, contact points on the terrain
+    contacts: torch.Tensor     # (E, P, 4) bool
+    t_elapsed: torch.Tensor    # (E, P) s
+    t_switch: torch.Tensor     # (E, P) s
+    num_phases: torch.Tensor   # (E,) long, valid phases
+    start_pose: torch.Tensor   # (E, 3) x, y (m), yaw (rad)
+    reached: torch.Tensor      # (E,) bool
+    terrain: str
+    terrain_seed: int
+    path: str = ""
+    policy: str = ""
+
+    @property
+    def num_episodes(self) -> int:
+        return int(self.num_phases.shape[0])
+
+    @property
+    def max_phases(self) -> int:
+        return int(self.footholds.shape[1])
+
+    def to(self, device) -> "PlanLibrary":
+        moved = {f.name: getattr(self, f.name) for f in fields(self)}
+        for k in ARRAY_KEYS:
+            moved[k] = moved[k].to(device)
+        return PlanLibrary(**moved)
+
+    def sample(self, m: int, generator: torch.Generator, foot_height_m: float = 0.0, hold_s: float = 10.0
+               ) -> tuple[PhasePlan, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Plans for ``m`` robots (rule in the module doc): (plan with P + 1 phases, spawn xy (m,2),
+        spawn yaw (m,), episode index (m,))."""
+        dev = self.footholds.device
+        ep = torch.randint(0, self.num_episodes, (m,), device=dev, generator=generator)
+        n_valid = self.num_phases[ep]
+        p = self.max_phases + 1                               # room for the held stance after the last phase
+        phase = torch.arange(p, device=dev).unsqueeze(0)
+        held = phase >= n_valid.unsqueeze(1)                  # (m, P+1): past the last valid phase
+        src = torch.minimum(phase, (n_valid - 1).unsqueeze(1))  # the held slots repeat the last valid one
+
+        def take(x: torch.Tensor) -> torch.Tensor:
+            rows = x[ep]
+            idx = src.view(m, p, *([1] * (rows.dim() - 2))).expand(m, p, *rows.shape[2:])
+            return torch.gather(rows, 1, idx)
+
+        feet = take(self.footholds) + torch.tensor([0.0, 0.0, float(foot_height_m)], device=dev)
+        contacts = take(self.contacts) | held.unsqueeze(-1)
+        t_e = take(self.t_elapsed)
+        durations = torch.where(held, torch.full_like(t_e, float(hold_s)), t_e + take(self.t_switch))
+        plan = PhasePlan.build(feet, contacts, durations.clamp(min=1e-3), t0=t_e[:, 0].clone())
+        pose = self.start_pose[ep]
+        return plan, pose[:, :2].clone(), pose[:, 2].clone(), ep
+
+
+def _fail(path, what: str):
+    raise UserInputError(f"plan library {str(path)!r}: {what}")
+
+
+def load_plan_library(path: str | Path, terrain: str | None = None, terrain_seed: int | None = None,
+                      device: torch.device | str = "cpu") -> PlanLibrary:
+    """Read and validate a file from ``deepgait plans export``; with ``terrain`` (and
+    ``terrain_seed``), also check that its plans were made on that terrain."""
+    path = Path(path)
+    if not path.is_file():
+        _fail(path, "does not exist; expected a .npz file from 'deepgait plans export'")
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            data = {k: npz[k] for k in npz.files}
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        _fail(path, f"is not a readable .npz file ({type(exc).__name__}: {exc}); "
+                    "expected a file from 'deepgait plans export'")
+    for key in ARRAY_KEYS + META_KEYS:
+        if key not in data:
+            _fail(path, f"missing key {key!r}; expected keys {', '.join(ARRAY_KEYS + META_KEYS)}")
+    try:
+        version, lib_terrain, lib_seed = int(data["version"]), str(data["terrain"]), int(data["terrain_seed"])
+    except (TypeError, ValueError):
+        _fail(path, "version, terrain and terrain_seed must be single values")
+    if version != LIBRARY_VERSION:
+        _fail(path, f"format version {version}; expected {LIBRARY_VERSION}")
+    f = data["footholds"]
+    if f.ndim != 4 or f.shape[2:] != (4, 3) or f.shape[0] < 1 or f.shape[1] < 1:
+        _fail(path, f"footholds have shape {f.shape}; expected (E, P, 4, 3) with E, P >= 1")
+    e, p = f.shape[:2]
+    expected = {"contacts": (e, p, 4), "t_elapsed": (e, p), "t_switch": (e, p), "num_phases": (e,),
+                "start_pose": (e, 3), "reached": (e,)}
+    for key, shape in expected.items():
+        if data[key].shape != shape:
+            _fail(path, f"{key} has shape {data[key].shape}; expected {shape} (footholds are {f.shape})")
+    n = data["num_phases"]
+    if not np.issubdtype(n.dtype, np.integer) or (n < 1).any() or (n > p).any():
+        _fail(path, f"num_phases must be integers in [1, {p}]; got {n.min()} .. {n.max()}")
+    for key in ("footholds", "t_elapsed", "t_switch", "start_pose"):
+        if not np.isfinite(data[key]).all():
+            _fail(path, f"{key} holds non-finite values")
+    if (data["t_elapsed"] < 0).any() or (data["t_switch"] < 0).any():
+        _fail(path, "t_elapsed and t_switch must be >= 0 s")
+    if terrain is not None and (lib_terrain != terrain or (terrain_seed is not None and lib_seed != terrain_seed)):
+        want = terrain if terrain_seed is None else f"{terrain} (terrain seed {terrain_seed})"
+        _fail(path, f"plans are for terrain {lib_terrain} (terrain seed {lib_seed}); the controller runs on {want}")
+    as_t = lambda x, dtype: torch.as_tensor(np.asarray(x), dtype=dtype, device=device)  # noqa: E731
+    return PlanLibrary(
+        footholds=as_t(f, torch.float32), contacts=as_t(data["contacts"].astype(bool), torch.bool),
+        t_elapsed=as_t(data["t_elapsed"], torch.float32), t_switch=as_t(data["t_switch"], torch.float32),
+        num_phases=as_t(n, torch.long), start_pose=as_t(data["start_pose"], torch.float32),
+        reached=as_t(data["reached"].astype(bool), torch.bool), terrain=lib_terrain, terrain_seed=lib_seed,
+        path=str(path), policy=str(data["policy"]) if "policy" in data else "")
