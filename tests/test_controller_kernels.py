@@ -52,9 +52,11 @@ def test_step_kernel_matches_the_torch_reference():
     time_s = torch.rand(N, generator=gen)
     kern = StepKernels(cfg, N, torch.device("cpu"), torch.zeros(12))
     sums = torch.ones(N, len(TERMS))
+    track = torch.ones(N, 3)
+    totals = torch.full((12,), 2.0, dtype=torch.float64)
     new_counts = counts.clone()
-    terms, reward, flags, metrics = kern.step(state, targets, target_contacts, prev_feet, ep_len, time_s,
-                                              new_counts, sums)
+    terms, reward, flags, metrics, means = kern.step(state, targets, target_contacts, prev_feet, ep_len, time_s,
+                                                     new_counts, sums, track, totals)
 
     ref_counts = torch.where(state.contacts, counts + 1, torch.zeros_like(counts))
     assert torch.equal(new_counts, ref_counts)
@@ -81,6 +83,12 @@ def test_step_kernel_matches_the_torch_reference():
     stance = target_contacts & state.contacts
     torch.testing.assert_close(metrics[:, 10], (xy * stance).sum(1))
     torch.testing.assert_close(metrics[:, 11], stance.sum(1).float())
+    # Accumulators: episode (touchdowns, on target, agreement), totals over robots, step means.
+    torch.testing.assert_close(track, 1.0 + metrics[:, [0, 1, 3]])
+    torch.testing.assert_close(totals, 2.0 + metrics.double().sum(0), rtol=1e-5, atol=1e-4)
+    torch.testing.assert_close(means[:7], terms.mean(0), rtol=1e-4, atol=1e-5)
+    torch.testing.assert_close(means[7], metrics[:, 3].mean())
+    torch.testing.assert_close(means[8], fl["terminated"].float().mean())
 
 
 def test_observation_kernel_matches_the_torch_reference():

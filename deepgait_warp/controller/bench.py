@@ -52,9 +52,11 @@ def run_bench(cfg: ControllerEnvConfig, steps: int = 100, seed: int = 0) -> dict
     mean_overhead = (sum(step_t) - sum(phys_t)) / sum(phys_t)
     state = env.backend.read_state()
     sense = _time(env.backend.read_state, steps)
-    counts, sums = env.contact_count.clone(), env.ep_sums.clone()   # the kernel updates these in place
+    # The kernel updates these in place: copies, so that the env's own buffers stay as they were.
+    counts, sums, track, totals = (env.contact_count.clone(), env.ep_sums.clone(), env.ep_track.clone(),
+                                   env._metric_vec.clone())
     rew = _time(lambda: env.kernels.step(state, env.targets, env.target_contacts, env.prev_feet,
-                                         env.episode_length_buf, env.time_s, counts, sums), steps)
+                                         env.episode_length_buf, env.time_s, counts, sums, track, totals), steps)
     obs = _time(lambda: env.kernels.observation(state, env.targets, env.target_contacts, env.eta,
                                                 env.prev_targets), steps)
     query = _time(lambda: env.plan.query(env.time_s), steps)

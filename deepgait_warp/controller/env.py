@@ -95,9 +95,8 @@ class ControllerEnv(VecEnv):
         self.contact_count = torch.zeros(n, 4, dtype=torch.int32, device=dev)
         self.ep_sums = torch.zeros(n, len(TERMS), device=dev)   # per-episode sums of each reward term
         self.kernels = StepKernels(cfg, n, dev, self.default_joint_pos)
-        self.ep_td = torch.zeros(n, device=dev)
-        self.ep_td_hit = torch.zeros(n, device=dev)
-        self.ep_agree = torch.zeros(n, device=dev)
+        # Per episode: touchdowns, touchdowns on target, summed contact agreement.
+        self.ep_track = torch.zeros(n, 3, device=dev)
         self._metric_vec = torch.zeros(len(METRICS), dtype=torch.float64, device=dev)
         # Default-stance feet (4, 3) in the base frame: from the backend if it knows them,
         # else read off its initial state (robot 0 must then start in the default stance).
@@ -130,11 +129,11 @@ class ControllerEnv(VecEnv):
         state = self.backend.read_state()
         _, targets, target_contacts, eta = self.plan.query(self.time_s)
         # Rewards, terminations, contact counters and metrics of all robots in one kernel.
-        terms, reward, flag_cols, per_env = self.kernels.step(
+        _, reward, flag_cols, _, step_means = self.kernels.step(
             state, targets, target_contacts, self.prev_feet, self.episode_length_buf, self.time_s,
-            self.contact_count, self.ep_sums)
+            self.contact_count, self.ep_sums, self.ep_track, self._metric_vec)
         flags = self._flags(flag_cols)
-        log = self._track(terms, per_env)
+        log = self._log(step_means)
 
         done = flags["done"]
         extras = {"time_outs": flags["time_out"], "log": log}
@@ -218,9 +217,7 @@ class ControllerEnv(VecEnv):
         self.prev_targets[env_ids] = joints
         self.contact_count[env_ids] = 0
         self.ep_sums[env_ids] = 0.0
-        self.ep_td[env_ids] = 0.0
-        self.ep_td_hit[env_ids] = 0.0
-        self.ep_agree[env_ids] = 0.0
+        self.ep_track[env_ids] = 0.0
 
     def _library_plans(self, m: int, xy: torch.Tensor, yaw: torch.Tensor):
         """Which of ``m`` resets draw a library plan ((M,) bool, from ``self.gen``), their plans, and
@@ -270,17 +267,13 @@ class ControllerEnv(VecEnv):
         return {"attitude": attitude, "contact": contact, "time_out": time_out, "terminated": terminated,
                 "done": terminated | time_out}
 
-    def _track(self, terms: torch.Tensor, per_env: torch.Tensor) -> dict:
-        """Accumulate episode and global tracking metrics (``per_env``: (N, len(METRICS)) from the
-        step kernel); return the per-step log."""
-        self.ep_td += per_env[:, 0]
-        self.ep_td_hit += per_env[:, 1]
-        self.ep_agree += per_env[:, 3]
-        self._metric_vec += per_env.sum(0).double()
-        means = terms.mean(0).unbind(0)
+    @staticmethod
+    def _log(step_means: torch.Tensor) -> dict:
+        """The per-step log from the step kernel's means (7 terms, contact agreement, terminated)."""
+        means = step_means.unbind(0)
         log = {f"/reward/{k}": means[i] for i, k in enumerate(TERMS)}
-        log["/track/contact_agreement"] = per_env[:, 3].mean()
-        log["/track/terminated"] = per_env[:, 7].mean()
+        log["/track/contact_agreement"] = means[len(TERMS)]
+        log["/track/terminated"] = means[len(TERMS) + 1]
         return log
 
     def _episode_summary(self, ids: torch.Tensor, flags: dict) -> dict[str, torch.Tensor]:
@@ -289,11 +282,12 @@ class ControllerEnv(VecEnv):
         out = {f"{k}_per_step": sums[:, i] for i, k in enumerate(TERMS)}
         out["length_s"] = steps * self.dt
         out["fell"] = flags["terminated"][ids].float()
-        out["contact_agreement"] = self.ep_agree[ids] / steps
-        td = self.ep_td[ids]
+        track = self.ep_track[ids]
+        out["contact_agreement"] = track[:, 2] / steps
+        td = track[:, 0]
         has = td > 0
         if has.any():
-            out["touchdown_hit"] = self.ep_td_hit[ids][has] / td[has]
+            out["touchdown_hit"] = track[:, 1][has] / td[has]
         return out
 
     def tracking_summary(self) -> dict[str, float]:

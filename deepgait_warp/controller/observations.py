@@ -65,6 +65,42 @@ class RobotState:
         return torch.cat([x.reshape(n, -1).float() for x in parts], dim=1)
 
 
+class PackedRobotState:
+    """A ``RobotState`` over one packed (N, 71) float32 block (``STATE_LAYOUT`` of
+    ``deepgait_warp.sim.state_kernel``), its fields made as views on first use.
+
+    The env's step only hands ``packed`` to its kernels; building the ten field views eagerly
+    cost ~15 small torch ops per step, which run cold right after the physics step."""
+
+    _SHAPES = {"base_rot_w": (3, 3), "feet_w": (4, 3)}
+    _FLAGS = ("contacts", "base_collision")
+
+    _cols: dict[str, slice] | None = None   # STATE_LAYOUT columns, looked up once
+
+    def __init__(self, packed: torch.Tensor):
+        self.packed = packed
+        if PackedRobotState._cols is None:
+            from deepgait_warp.sim.state_kernel import state_columns
+
+            PackedRobotState._cols = state_columns()
+
+    def packed_rows(self) -> torch.Tensor:
+        return self.packed
+
+    def __getattr__(self, name: str):
+        cols = PackedRobotState._cols
+        if name.startswith("_") or name not in cols:
+            raise AttributeError(name)
+        n = self.packed.shape[0]
+        value = self.packed[:, cols[name]]
+        if name in self._SHAPES:
+            value = value.view(n, *self._SHAPES[name])
+        elif name in self._FLAGS:
+            value = (value > 0.5).squeeze(1) if name == "base_collision" else value > 0.5
+        self.__dict__[name] = value
+        return value
+
+
 def world_to_base(rot_w: torch.Tensor, vec_w: torch.Tensor) -> torch.Tensor:
     """Vectors (N, K, 3) or (N, 3) in world coordinates expressed in the base frame."""
     if vec_w.dim() == 2:

@@ -15,11 +15,11 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from deepgait_warp.controller.observations import RobotState
+from deepgait_warp.controller.observations import PackedRobotState
 from deepgait_warp.robot.anymal_b import ANYMAL_B
 from deepgait_warp.robot.kinematics import forward_kinematics
 from deepgait_warp.robot.model import NON_FOOT_GEOMS
-from deepgait_warp.sim.state_kernel import RobotStateReader, state_columns
+from deepgait_warp.sim.state_kernel import RobotStateReader
 
 
 POSE_POOL = 4096
@@ -41,7 +41,6 @@ class SimBackend:
         self.default_joint_pos = self.sim.default_joint_pos[0].float()
         keep = [i for i, g in enumerate(NON_FOOT_GEOMS) if not g.endswith("_tube")]
         self._state_reader = RobotStateReader(self.sim, keep)
-        self._cols = state_columns()
         self._raster = self.terrain.raster(0.04)
         self._rng = np.random.default_rng(seed)
         self._pool = None
@@ -54,18 +53,11 @@ class SimBackend:
     def step_control(self, joint_targets: torch.Tensor) -> None:
         self.sim.step_control(joint_targets.to(self.sim.dtype))
 
-    def read_state(self) -> RobotState:
-        """The robots' state as float32 views of one fresh tensor, filled by one Warp kernel
-        (``deepgait_warp.sim.state_kernel``; the Sim's torch properties give the same values)."""
-        raw, c, n = self._state_reader.read(), self._cols, self.num_envs
-        return RobotState(
-            base_pos_w=raw[:, c["base_pos_w"]], base_rot_w=raw[:, c["base_rot_w"]].view(n, 3, 3),
-            lin_vel_b=raw[:, c["lin_vel_b"]], ang_vel_b=raw[:, c["ang_vel_b"]],
-            joint_pos=raw[:, c["joint_pos"]], joint_vel=raw[:, c["joint_vel"]],
-            feet_w=raw[:, c["feet_w"]].view(n, 4, 3), contacts=raw[:, c["contacts"]] > 0.5,
-            joint_torque=raw[:, c["joint_torque"]], base_collision=raw[:, c["base_collision"]].squeeze(1) > 0.5,
-            packed=raw,
-        )
+    def read_state(self) -> PackedRobotState:
+        """The robots' state: one fresh float32 block filled by one Warp kernel
+        (``deepgait_warp.sim.state_kernel``; the Sim's torch properties give the same values),
+        with ``RobotState``'s fields as views made on use."""
+        return PackedRobotState(self._state_reader.read())
 
     def reset(self, env_ids: torch.Tensor, base_pos: torch.Tensor, base_quat_wxyz: torch.Tensor,
               joint_pos: torch.Tensor, base_mass_kg: torch.Tensor | None = None) -> None:

@@ -58,6 +58,8 @@ def _step_kernel(
     metrics_skip_s: float, weights: wp.array(dtype=wp.float32), shape: wp.array(dtype=wp.float32),
     slip_min_updates: int,
     contact_count: wp.array2d(dtype=wp.int32), episode_sums: wp.array2d(dtype=wp.float32),
+    episode_track: wp.array2d(dtype=wp.float32), total_metrics: wp.array(dtype=wp.float64),
+    step_sums: wp.array(dtype=wp.float32),
     terms: wp.array2d(dtype=wp.float32), reward: wp.array(dtype=wp.float32), flags: wp.array2d(dtype=wp.int32),
     metrics: wp.array2d(dtype=wp.float32),
 ):
@@ -132,6 +134,7 @@ def _step_kernel(
     for k in range(7):
         episode_sums[i, k] = episode_sums[i, k] + terms[i, k]
         total += terms[i, k]
+        wp.atomic_add(step_sums, k, terms[i, k])
     reward[i] = shape[5] * total
     flags[i, 0] = wp.where(attitude, 1, 0)
     flags[i, 1] = wp.where(collision, 1, 0)
@@ -149,6 +152,14 @@ def _step_kernel(
     metrics[i, 9] = dt
     metrics[i, 10] = stance_err
     metrics[i, 11] = stance_n
+    # Episode and global accumulators, and the per-step sums behind the log means.
+    episode_track[i, 0] = episode_track[i, 0] + touchdowns
+    episode_track[i, 1] = episode_track[i, 1] + hits
+    episode_track[i, 2] = episode_track[i, 2] + 0.25 * agree_n
+    for k in range(12):
+        wp.atomic_add(total_metrics, k, wp.float64(metrics[i, k]))
+    wp.atomic_add(step_sums, 7, 0.25 * agree_n)
+    wp.atomic_add(step_sums, 8, wp.where(terminated, 1.0, 0.0))
 
 
 # Column offsets of OBS_LAYOUT that the observation kernel writes literally.
@@ -225,6 +236,7 @@ class StepKernels:
             "terms": torch.zeros(n, NUM_TERMS, **f32), "reward": torch.zeros(n, **f32),
             "flags": torch.zeros(n, NUM_FLAGS, dtype=torch.int32, device=device),
             "metrics": torch.zeros(n, NUM_METRICS, **f32), "obs": torch.zeros(n, OBS_DIM, **f32),
+            "step_sums": torch.zeros(NUM_TERMS + 2, **f32),
         }
         self._tensors = {**consts, **self._out}
         self._wp = {k: wp.from_torch(v) for k, v in self._tensors.items()}
@@ -239,20 +251,25 @@ class StepKernels:
         return self._wp[name]
 
     def step(self, state: RobotState, targets, target_contacts, prev_feet, episode_length, time_s,
-             contact_count, episode_sums):
-        """Rewards etc. of one step. Updates ``contact_count`` (N,4) int32 and ``episode_sums``
-        (N,7) in place. Returns (terms (N,7), reward (N,), flags (N,4) int32, metrics (N,12));
-        the reward is a fresh tensor, the other three are buffers valid until the next call."""
+             contact_count, episode_sums, episode_track, total_metrics):
+        """Rewards etc. of one step. Updates in place: ``contact_count`` (N,4) int32,
+        ``episode_sums`` (N,7) (each reward term), ``episode_track`` (N,3) (touchdowns, touchdowns
+        on target, contact agreement) and ``total_metrics`` (12,) float64 (env.METRICS sums over
+        robots and steps). Returns (terms (N,7), reward (N,), flags (N,4) int32, metrics (N,12),
+        step means (9,): the 7 terms, contact agreement, terminated share); the reward is a fresh
+        tensor, the others are buffers valid until the next call."""
         dt, max_len, cos_tilt, skip, slip_min = self._scalars
         w = self._wp
+        self._out["step_sums"].zero_()
         wp.launch(_step_kernel, dim=self.n, device=self.wdev, inputs=[
             wp.from_torch(state.packed_rows()), _rows(targets, 12), _rows(target_contacts, 4), _rows(prev_feet, 12),
             self._view("episode_length", episode_length), self._view("time_s", time_s), dt, max_len, cos_tilt,
             skip, w["weights"], w["shape"], slip_min,
             self._view("contact_count", contact_count), self._view("episode_sums", episode_sums),
-            w["terms"], w["reward"], w["flags"], w["metrics"]])
+            self._view("episode_track", episode_track), self._view("total_metrics", total_metrics),
+            w["step_sums"], w["terms"], w["reward"], w["flags"], w["metrics"]])
         out = self._out
-        return out["terms"], out["reward"].clone(), out["flags"], out["metrics"]
+        return out["terms"], out["reward"].clone(), out["flags"], out["metrics"], out["step_sums"] / self.n
 
     def observation(self, state: RobotState, targets, target_contacts, eta, prev_targets) -> torch.Tensor:
         """The (N, OBS_DIM) observation of ``observations.build_observation`` (a fresh tensor)."""
