@@ -11,6 +11,7 @@ import torch
 
 from deepgait_warp.controller.config import ControllerEnvConfig
 from deepgait_warp.controller.observations import RobotState, build_observation
+from deepgait_warp.controller.phase_plan import PhasePlan
 from deepgait_warp.controller.rewards import TERMS, reward_terms, total_reward
 from deepgait_warp.controller.step_kernels import StepKernels
 from deepgait_warp.controller.terminations import terminations
@@ -47,16 +48,26 @@ def _inputs(gen):
 def test_step_kernel_matches_the_torch_reference():
     gen = torch.Generator().manual_seed(0)
     cfg = ControllerEnvConfig(num_envs=N)
-    state, targets, target_contacts, prev_feet, counts = _inputs(gen)
+    state, _, _, prev_feet, counts = _inputs(gen)
+    # A random plan of 6 phases around the feet; clocks before, inside and past its end.
+    p = 6
+    footholds = state.feet_w.unsqueeze(1) + 0.04 * torch.randn(N, p, 4, 3, generator=gen)
+    plan = PhasePlan.build(footholds, torch.rand(N, p, 4, generator=gen) < 0.7,
+                           0.1 + 0.3 * torch.rand(N, p, generator=gen), t0=0.2 * torch.rand(N, generator=gen))
+    time_s = 2.0 * torch.rand(N, generator=gen)
+    _, targets, target_contacts, eta = plan.query(time_s)
     ep_len = torch.randint(cfg.max_episode_length - 3, cfg.max_episode_length + 2, (N,), generator=gen)
-    time_s = torch.rand(N, generator=gen)
     kern = StepKernels(cfg, N, torch.device("cpu"), torch.zeros(12))
     sums = torch.ones(N, len(TERMS))
     track = torch.ones(N, 3)
     totals = torch.full((12,), 2.0, dtype=torch.float64)
     new_counts = counts.clone()
-    terms, reward, flags, metrics, means = kern.step(state, targets, target_contacts, prev_feet, ep_len, time_s,
-                                                     new_counts, sums, track, totals)
+    terms, reward, flags, metrics, means, query = kern.step(state, plan, prev_feet, ep_len, time_s,
+                                                            new_counts, sums, track, totals)
+    torch.testing.assert_close(query[0], targets)
+    assert torch.equal(query[1], target_contacts)
+    torch.testing.assert_close(query[2], eta)
+    assert 0 < int((eta == 1.0).sum()) < N and int(((eta > 0) & (eta < 1)).sum()) > N // 2
 
     ref_counts = torch.where(state.contacts, counts + 1, torch.zeros_like(counts))
     assert torch.equal(new_counts, ref_counts)

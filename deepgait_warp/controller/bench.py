@@ -4,9 +4,9 @@
 so many resets: a worst case for the env), the bare physics of a policy step
 (``backend.step_control``: 4 PD steps) and a full ``env.step``, interleaved step by step
 so that load from other processes hits both alike; overhead = median(env step) /
-median(physics) - 1 (also given from the means). The parts (sensing kernel, plan query,
-step kernel: rewards, terminations and metrics; observation kernel; a reset of the expected
-number of robots) are timed alone.
+median(physics) - 1 (also given from the means). The parts (sensing kernel; step kernel: plan
+query, rewards, terminations and metrics; observation kernel; a reset of the expected number of
+robots) are timed alone.
 The goal (issue #6) is overhead <= 30 % of the bare physics time.
 """
 
@@ -55,11 +55,10 @@ def run_bench(cfg: ControllerEnvConfig, steps: int = 100, seed: int = 0) -> dict
     # The kernel updates these in place: copies, so that the env's own buffers stay as they were.
     counts, sums, track, totals = (env.contact_count.clone(), env.ep_sums.clone(), env.ep_track.clone(),
                                    env._metric_vec.clone())
-    rew = _time(lambda: env.kernels.step(state, env.targets, env.target_contacts, env.prev_feet,
-                                         env.episode_length_buf, env.time_s, counts, sums, track, totals), steps)
+    rew = _time(lambda: env.kernels.step(state, env.plan, env.prev_feet, env.episode_length_buf, env.time_s,
+                                         counts, sums, track, totals), steps)
     obs = _time(lambda: env.kernels.observation(state, env.targets, env.target_contacts, env.eta,
                                                 env.prev_targets), steps)
-    query = _time(lambda: env.plan.query(env.time_s), steps)
     # Resets: the expected number per step at the maximum episode length (at least one robot).
     k = max(1, round(n / env.max_episode_length))
     ids = torch.arange(k, device=env.device)
@@ -71,8 +70,7 @@ def run_bench(cfg: ControllerEnvConfig, steps: int = 100, seed: int = 0) -> dict
         "overhead_share": overhead / physics,
         "overhead_share_of_means": mean_overhead,
         "resets_per_step": resets / steps,
-        "parts_ms": {"sensing": sense * 1e3, "plan_query": query * 1e3,
-                     "rewards_terminations_metrics": rew * 1e3, "observations": obs * 1e3,
+        "parts_ms": {"sensing": sense * 1e3, "step_kernel": rew * 1e3, "observations": obs * 1e3,
                      f"reset_{k}_robots": reset * 1e3},
         "env_steps_per_s": n / step, "physics_only_steps_per_s": n / physics,
         "goal_overhead_share": 0.30,

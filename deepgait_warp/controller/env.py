@@ -127,10 +127,9 @@ class ControllerEnv(VecEnv):
         self.episode_length_buf += 1
         self.time_s += self.dt
         state = self.backend.read_state()
-        _, targets, target_contacts, eta = self.plan.query(self.time_s)
-        # Rewards, terminations, contact counters and metrics of all robots in one kernel.
-        _, reward, flag_cols, _, step_means = self.kernels.step(
-            state, targets, target_contacts, self.prev_feet, self.episode_length_buf, self.time_s,
+        # Plan query, rewards, terminations, contact counters and metrics of all robots in one kernel.
+        _, reward, flag_cols, _, step_means, query = self.kernels.step(
+            state, self.plan, self.prev_feet, self.episode_length_buf, self.time_s,
             self.contact_count, self.ep_sums, self.ep_track, self._metric_vec)
         flags = self._flags(flag_cols)
         log = self._log(step_means)
@@ -146,7 +145,8 @@ class ControllerEnv(VecEnv):
             self._refresh_targets()
         else:
             self.state = state
-            self.targets, self.target_contacts, self.eta = targets, target_contacts, eta
+            # The kernel's buffers (valid until the next step; the observation kernel reads them).
+            self.targets, self.target_contacts, self.eta = query
         self.prev_feet = state.feet_w.clone()
         self.obs = self._observe()
         return self.get_observations(), reward, done, extras

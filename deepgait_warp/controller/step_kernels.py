@@ -22,6 +22,7 @@ import warp as wp
 from deepgait_warp.controller.config import ControllerEnvConfig
 from deepgait_warp.controller.observations import OBS_DIM, RobotState, obs_slices
 from deepgait_warp.sim.state_kernel import state_columns
+from deepgait_warp.warp_launch import RecordedLaunch
 
 NUM_TERMS = 7      # rewards.TERMS order
 NUM_METRICS = 12   # env.METRICS order
@@ -52,7 +53,10 @@ def _contact(st: wp.array2d(dtype=wp.float32), i: int, k: int):
 
 @wp.kernel
 def _step_kernel(
-    st: wp.array2d(dtype=wp.float32), targets: wp.array2d(dtype=wp.float32), target_contacts: wp.array2d(dtype=wp.bool),
+    st: wp.array2d(dtype=wp.float32),
+    plan_end: wp.array2d(dtype=wp.float32), plan_durations: wp.array2d(dtype=wp.float32),
+    plan_targets: wp.array2d(dtype=wp.float32), plan_contacts: wp.array2d(dtype=wp.bool),
+    plan_t0: wp.array(dtype=wp.float32),
     prev_feet: wp.array2d(dtype=wp.float32), episode_length: wp.array(dtype=wp.int64),
     time_s: wp.array(dtype=wp.float32), dt: float, max_episode_length: int, cos_max_tilt: float,
     metrics_skip_s: float, weights: wp.array(dtype=wp.float32), shape: wp.array(dtype=wp.float32),
@@ -61,9 +65,25 @@ def _step_kernel(
     episode_track: wp.array2d(dtype=wp.float32), total_metrics: wp.array(dtype=wp.float64),
     step_sums: wp.array(dtype=wp.float32),
     terms: wp.array2d(dtype=wp.float32), reward: wp.array(dtype=wp.float32), flags: wp.array2d(dtype=wp.int32),
-    metrics: wp.array2d(dtype=wp.float32),
+    metrics: wp.array2d(dtype=wp.float32), targets: wp.array2d(dtype=wp.float32),
+    target_contacts: wp.array2d(dtype=wp.bool), eta: wp.array(dtype=wp.float32),
 ):
     i = wp.tid()
+    # The plan query of phase_plan.PhasePlan.query: the phase holding the robot's clock, its
+    # look-ahead targets and contacts, and eta, the time within it normalised to [0, 1].
+    tp = time_s[i] + plan_t0[i]
+    num_phases = plan_end.shape[1]
+    idx = int(0)
+    for p in range(num_phases):
+        if plan_end[i, p] <= tp:
+            idx += 1
+    idx = wp.min(idx, num_phases - 1)
+    dur = plan_durations[i, idx]
+    eta[i] = wp.clamp((tp - (plan_end[i, idx] - dur)) / wp.max(dur, 1.0e-6), 0.0, 1.0)
+    for col in range(12):
+        targets[i, col] = plan_targets[i, 12 * idx + col]
+    for k in range(4):
+        target_contacts[i, k] = plan_contacts[i, 4 * idx + k]
     # shape: reach radius, reach half-height, survival share, foothold sigma, base-motion sigma, scale
     radius = shape[0]
     half_height = shape[1]
@@ -237,44 +257,59 @@ class StepKernels:
             "flags": torch.zeros(n, NUM_FLAGS, dtype=torch.int32, device=device),
             "metrics": torch.zeros(n, NUM_METRICS, **f32), "obs": torch.zeros(n, OBS_DIM, **f32),
             "step_sums": torch.zeros(NUM_TERMS + 2, **f32),
+            "targets": torch.zeros(n, 4, 3, **f32), "eta": torch.zeros(n, **f32),
+            "target_contacts": torch.zeros(n, 4, dtype=torch.bool, device=device),
         }
         self._tensors = {**consts, **self._out}
         self._wp = {k: wp.from_torch(v) for k, v in self._tensors.items()}
+        self._wp["targets"] = _rows(self._out["targets"], 12)
         self._scalars = (float(cfg.policy_dt_s), int(cfg.max_episode_length), math.cos(tc.max_tilt_rad),
                          float(cfg.reset.metrics_skip_s), int(rc.slip_min_contact_updates))
+        self._launch_step = RecordedLaunch(_step_kernel, n, self.wdev)
+        self._launch_obs = RecordedLaunch(_observation_kernel, n, self.wdev)
 
-    def _view(self, name: str, tensor: torch.Tensor) -> wp.array:
-        """The cached Warp view of a persistent tensor (remade if ``tensor`` is another one)."""
+    def _view(self, name: str, tensor: torch.Tensor, width: int | None = None) -> wp.array:
+        """The cached Warp view of a persistent tensor, as (N, width) rows if ``width`` is given
+        (remade if ``tensor`` is another one)."""
         if self._tensors.get(name) is not tensor:
             self._tensors[name] = tensor
-            self._wp[name] = wp.from_torch(tensor)
+            self._wp[name] = _rows(tensor, width) if width else wp.from_torch(tensor)
         return self._wp[name]
 
-    def step(self, state: RobotState, targets, target_contacts, prev_feet, episode_length, time_s,
+    def step(self, state: RobotState, plan, prev_feet, episode_length, time_s,
              contact_count, episode_sums, episode_track, total_metrics):
-        """Rewards etc. of one step. Updates in place: ``contact_count`` (N,4) int32,
+        """Rewards etc. of one step at the plan's targets for ``time_s`` (``plan``: a
+        ``phase_plan.PhasePlan``; its query runs in the kernel). Updates in place: ``contact_count`` (N,4) int32,
         ``episode_sums`` (N,7) (each reward term), ``episode_track`` (N,3) (touchdowns, touchdowns
         on target, contact agreement) and ``total_metrics`` (12,) float64 (env.METRICS sums over
         robots and steps). Returns (terms (N,7), reward (N,), flags (N,4) int32, metrics (N,12),
-        step means (9,): the 7 terms, contact agreement, terminated share); the reward is a fresh
-        tensor, the others are buffers valid until the next call."""
+        step means (9,): the 7 terms, contact agreement, terminated share, (targets (N,4,3),
+        target contacts (N,4), eta (N,)) of the plan query); the reward is a fresh tensor, the
+        others are buffers valid until the next call."""
         dt, max_len, cos_tilt, skip, slip_min = self._scalars
         w = self._wp
         self._out["step_sums"].zero_()
-        wp.launch(_step_kernel, dim=self.n, device=self.wdev, inputs=[
-            wp.from_torch(state.packed_rows()), _rows(targets, 12), _rows(target_contacts, 4), _rows(prev_feet, 12),
-            self._view("episode_length", episode_length), self._view("time_s", time_s), dt, max_len, cos_tilt,
+        self._launch_step([
+            wp.from_torch(state.packed_rows()), self._view("plan_end", plan.phase_end),
+            self._view("plan_durations", plan.durations), self._view("plan_targets", plan.targets, 12 * plan.num_phases),
+            self._view("plan_contacts", plan.contacts, 4 * plan.num_phases), self._view("plan_t0", plan.t0),
+            _rows(prev_feet, 12), self._view("episode_length", episode_length), self._view("time_s", time_s), dt, max_len, cos_tilt,
             skip, w["weights"], w["shape"], slip_min,
             self._view("contact_count", contact_count), self._view("episode_sums", episode_sums),
             self._view("episode_track", episode_track), self._view("total_metrics", total_metrics),
-            w["step_sums"], w["terms"], w["reward"], w["flags"], w["metrics"]])
+            w["step_sums"], w["terms"], w["reward"], w["flags"], w["metrics"], w["targets"], w["target_contacts"],
+            w["eta"]])
         out = self._out
-        return out["terms"], out["reward"].clone(), out["flags"], out["metrics"], out["step_sums"] / self.n
+        query = (out["targets"], out["target_contacts"], out["eta"])
+        return out["terms"], out["reward"].clone(), out["flags"], out["metrics"], out["step_sums"] / self.n, query
 
     def observation(self, state: RobotState, targets, target_contacts, eta, prev_targets) -> torch.Tensor:
         """The (N, OBS_DIM) observation of ``observations.build_observation`` (a fresh tensor)."""
-        w = self._wp
-        wp.launch(_observation_kernel, dim=self.n, device=self.wdev, inputs=[
-            wp.from_torch(state.packed_rows()), _rows(targets, 12), _rows(target_contacts, 4), wp.from_torch(eta),
-            _rows(prev_targets, 12), w["default_q"], w["scales"], w["obs"]])
+        w, out = self._wp, self._out
+        # The step kernel's own query buffers have cached views; other tensors get fresh ones.
+        own = targets is out["targets"] and target_contacts is out["target_contacts"] and eta is out["eta"]
+        views = ((w["targets"], w["target_contacts"], w["eta"]) if own
+                 else (_rows(targets, 12), _rows(target_contacts, 4), wp.from_torch(eta)))
+        self._launch_obs([wp.from_torch(state.packed_rows()), *views, _rows(prev_targets, 12), w["default_q"],
+                          w["scales"], w["obs"]])
         return self._out["obs"].clone()

@@ -23,6 +23,7 @@ import warp as wp
 from deepgait_warp.columns import column_slices
 from deepgait_warp.robot.anymal_b import ANYMAL_B, LEG_NAMES, LEG_SIGNS, mirror
 from deepgait_warp.robot.kinematics import NOMINAL_SHANK_M
+from deepgait_warp.warp_launch import RecordedLaunch
 
 # (name, width) of the columns of one output row.
 STATE_LAYOUT: tuple[tuple[str, int], ...] = (
@@ -160,14 +161,15 @@ class RobotStateReader:
         self._foot0 = int(sim._sd_foot.start)
         self._legs = _leg_constants(wdev)
         self._threshold = float(sim.cfg.contact_force_threshold_n)
+        # Every input is a persistent array, so the launch is recorded once and replayed.
+        self._out = torch.zeros(self.num_envs, STATE_WIDTH, dtype=torch.float32, device=self.device)
+        o_haa, o_hfe, o_kfe, shank_xy, shank_z, sphere = self._legs
+        self._launch = RecordedLaunch(_robot_state, self.num_envs, wdev)
+        self._args = [self._qpos, self._qvel, self._sd, self._shank, self._joint_q, self._joint_d, self._torque,
+                      self._collision, self._foot0, o_haa, o_hfe, o_kfe, shank_xy, shank_z, sphere,
+                      float(NOMINAL_SHANK_M), self._threshold, wp.from_torch(self._out)]
 
     def read(self) -> torch.Tensor:
         """A fresh (N, STATE_WIDTH) float32 tensor (columns: ``state_columns()``)."""
-        out = torch.empty(self.num_envs, STATE_WIDTH, dtype=torch.float32, device=self.device)
-        o_haa, o_hfe, o_kfe, shank_xy, shank_z, sphere = self._legs
-        wp.launch(_robot_state, dim=self.num_envs, device=self._wdev,
-                  inputs=[self._qpos, self._qvel, self._sd, self._shank, self._joint_q, self._joint_d,
-                          self._torque, self._collision, self._foot0, o_haa, o_hfe, o_kfe, shank_xy, shank_z,
-                          sphere, float(NOMINAL_SHANK_M), self._threshold],
-                  outputs=[wp.from_torch(out)])
-        return out
+        self._launch(self._args)
+        return self._out.clone()
