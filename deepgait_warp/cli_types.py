@@ -18,3 +18,11 @@ def int_at_least(low: int):
         return value
 
     return parse
+
+
+def add_init_from_argument(parser, kind: str, example: str) -> None:
+    """The ``--init-from CHECKPOINT`` option of ``deepgait train <kind>`` (handled by
+    ``learning.init_from.resume_or_init_from``)."""
+    parser.add_argument("--init-from", default=None, metavar="CHECKPOINT",
+                        help=f"start a new run from another {kind} run's checkpoint ({example}); its "
+                             "iterations count towards --iterations")

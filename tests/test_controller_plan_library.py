@@ -217,9 +217,9 @@ def test_export_then_eval_controller_on_the_plans(tmp_path, capsys, library):
     assert main(["plans", "export", "--terrain", "flat_world", "--episodes", "3", "--seed", "1",
                  "--out", str(out)]) == 0
     line = [x for x in capsys.readouterr().out.splitlines() if x.startswith("wrote")]
-    assert len(line) == 1 and "episodes on flat_world kept" in line[0]
+    assert len(line) == 1 and "3 of 3 episodes on flat_world kept" in line[0]
     lib = load_plan_library(out, "flat_world", 0)
-    assert 1 <= lib.num_episodes <= 3
+    assert lib.num_episodes == 3            # the shipped flat planner walks every episode past 5 phases
     # Nobody reaches 51 phases: a one-line error, no file.
     assert main(["plans", "export", "--terrain", "flat_world", "--episodes", "2", "--out", str(tmp_path / "n.npz"),
                  "--min-phases", "52"]) == 2

@@ -17,7 +17,7 @@ import math
 from pathlib import Path
 
 from deepgait_warp.cli_output import quiet_stdout
-from deepgait_warp.cli_types import int_at_least
+from deepgait_warp.cli_types import add_init_from_argument, int_at_least
 from deepgait_warp.errors import UserInputError
 
 
@@ -49,9 +49,7 @@ def register_train(train_subparsers) -> None:
     t.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
     t.add_argument("--steps-per-env", type=int_at_least(1), default=24,
                    help="rollout length per iteration (default 24)")
-    t.add_argument("--init-from", default=None, metavar="CHECKPOINT",
-                   help="start a new run from another controller run's checkpoint (e.g. under changed env "
-                        "settings); its iterations count towards --iterations")
+    add_init_from_argument(t, "controller", "e.g. under changed env settings")
     t.add_argument("--plans", default=None, metavar="FILE.npz",
                    help="also train on planner rollouts from this file (deepgait plans export)")
     t.add_argument("--plans-share", type=_share, default=None,
@@ -152,7 +150,7 @@ def cmd_train(args) -> int:
     from deepgait_warp.config import to_dict
     from deepgait_warp.controller.env import ControllerEnv
     from deepgait_warp.learning import train_policy
-    from deepgait_warp.learning.init_from import seed_run_from_checkpoint
+    from deepgait_warp.learning.init_from import resume_or_init_from
 
     cfg = env_config(args)
     _cpu_threads(cfg)
@@ -160,12 +158,7 @@ def cmd_train(args) -> int:
     run_dir = Path(args.run_dir)
     if run_dir.exists() and not run_dir.is_dir():
         raise UserInputError(f"--run-dir: {str(run_dir)!r} is a file; expected a folder")
-    resume = args.resume
-    if args.init_from is not None:
-        if resume:
-            raise UserInputError("--init-from: cannot be combined with --resume; resume the new run without it")
-        seed_run_from_checkpoint(args.init_from, str(run_dir), resolved, args.iterations, kind="controller")
-        resume = True
+    resume = resume_or_init_from(args, str(run_dir), resolved, kind="controller")
     env = ControllerEnv(cfg, seed=args.seed)
     train_policy(env, train_config(args.steps_per_env), run_dir, args.iterations, resume=resume,
                  seed=args.seed, kind="controller", resolved_config=resolved)

@@ -34,3 +34,13 @@ def seed_run_from_checkpoint(checkpoint: str, run_dir: str, resolved: dict, iter
     path = run.checkpoint(done)
     save_checkpoint(path, state)
     return path
+
+
+def resume_or_init_from(args, run_dir: str, resolved: dict, kind: str) -> bool:
+    """Whether ``train_policy`` resumes: ``--resume``, or a run just seeded by ``--init-from``."""
+    if args.init_from is None:
+        return bool(args.resume)
+    if args.resume:
+        raise UserInputError("--init-from: cannot be combined with --resume; resume the new run without it")
+    seed_run_from_checkpoint(args.init_from, run_dir, resolved, args.iterations, kind=kind)
+    return True

@@ -8,7 +8,7 @@ import json
 from pathlib import Path
 
 from deepgait_warp.cli_output import quiet_stdout
-from deepgait_warp.cli_types import int_at_least
+from deepgait_warp.cli_types import add_init_from_argument, int_at_least
 from deepgait_warp.errors import UserInputError
 
 TERRAINS = ("flat_world", "random_stairs", "temple_ascent")
@@ -53,9 +53,7 @@ def register_train(subparsers) -> None:
                    help="transition check: the LP (default) or the quasi-static stand-in")
     p.add_argument("--steps-per-env", type=int_at_least(1), default=16,
                    help="phases per environment per PPO iteration (default 16)")
-    p.add_argument("--init-from", default=None, metavar="CHECKPOINT",
-                   help="start a new run from another planner run's checkpoint (e.g. a pre-training with "
-                        "--feasibility static); its iterations count towards --iterations")
+    add_init_from_argument(p, "planner", "e.g. a pre-training with --feasibility static")
     p.add_argument("--config", default=None, metavar="FILE.toml",
                    help="a TOML file whose [planner] table overrides env settings (docs/planner.md), e.g. "
                         "[planner.episode] focus_regions / focus_share")
@@ -94,7 +92,7 @@ def register_bench(subparsers) -> None:
 def cmd_train(args) -> int:
     from deepgait_warp.config import merge_tables, read_toml_table, to_dict
     from deepgait_warp.learning import train_policy
-    from deepgait_warp.learning.init_from import seed_run_from_checkpoint
+    from deepgait_warp.learning.init_from import resume_or_init_from
     from deepgait_warp.planner.config import default_config
     from deepgait_warp.planner.env import PlannerEnv
     from deepgait_warp.planner.policy import planner_train_cfg
@@ -103,12 +101,7 @@ def cmd_train(args) -> int:
     cfg = default_config(args.terrain, **merge_tables(overrides, {"num_envs": args.num_envs, "seed": args.seed,
                                                                   "feasibility": args.feasibility}))
     resolved = to_dict(cfg)
-    resume = args.resume
-    if args.init_from is not None:
-        if resume:
-            raise UserInputError("--init-from: cannot be combined with --resume; resume the new run without it")
-        seed_run_from_checkpoint(args.init_from, args.run_dir, resolved, args.iterations, kind="planner")
-        resume = True
+    resume = resume_or_init_from(args, args.run_dir, resolved, kind="planner")
     env = PlannerEnv(cfg)
     train_cfg = planner_train_cfg(num_steps_per_env=args.steps_per_env)
     train_policy(env, train_cfg, args.run_dir, args.iterations, resume=resume, seed=args.seed,
