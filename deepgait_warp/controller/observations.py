@@ -51,18 +51,13 @@ class RobotState:
     contacts: torch.Tensor        # (N, 4) bool
     joint_torque: torch.Tensor    # (N, 12) N m
     base_collision: torch.Tensor  # (N,) bool: base or another non-foot body touches terrain
-    # (N, 71) float32 rows in ``deepgait_warp.sim.state_kernel.STATE_LAYOUT`` order, of which the
-    # fields above are views, when the backend read them that way (None: ``packed_rows`` builds it).
-    packed: torch.Tensor | None = None
-
     def packed_rows(self) -> torch.Tensor:
-        """The state as (N, 71) float32 rows in STATE_LAYOUT order (what the Warp kernels read)."""
-        if self.packed is not None:
-            return self.packed
+        """The state as (N, 71) float32 rows in ``deepgait_warp.sim.state_kernel.STATE_LAYOUT``
+        order (what the Warp kernels read; ``PackedRobotState`` already holds them)."""
+        from deepgait_warp.sim.state_kernel import STATE_LAYOUT
+
         n = self.base_pos_w.shape[0]
-        parts = (self.base_pos_w, self.base_rot_w, self.lin_vel_b, self.ang_vel_b, self.joint_pos, self.joint_vel,
-                 self.feet_w, self.contacts, self.joint_torque, self.base_collision)
-        return torch.cat([x.reshape(n, -1).float() for x in parts], dim=1)
+        return torch.cat([getattr(self, name).reshape(n, -1).float() for name, _ in STATE_LAYOUT], dim=1)
 
 
 class PackedRobotState:

@@ -124,13 +124,6 @@ def _leg_constants(device):
             float(f.foot_sphere_above_foot_frame_m))
 
 
-def _index_array(idx, device) -> wp.array:
-    if isinstance(idx, slice):
-        idx = range(idx.start, idx.stop)
-    return wp.array([int(i) for i in torch.as_tensor(list(idx) if isinstance(idx, range) else idx).tolist()],
-                    dtype=wp.int32, device=device)
-
-
 class RobotStateReader:
     """Reads a ``Sim``'s robots into an (N, STATE_WIDTH) float32 tensor with one kernel launch.
 
@@ -152,12 +145,14 @@ class RobotStateReader:
         self._qvel = wp.from_torch(backend.qvel)
         self._sd = wp.from_torch(backend.sensordata)
         self._shank = wp.from_torch(sim.shank_length_m)
-        nonfoot = sim._sd_nonfoot
-        nonfoot = list(range(nonfoot.start, nonfoot.stop)) if isinstance(nonfoot, slice) else nonfoot.tolist()
-        self._joint_q = _index_array(sim._jq, wdev)
-        self._joint_d = _index_array(sim._jd, wdev)
-        self._torque = _index_array(sim._sd_tau, wdev)
-        self._collision = wp.array([nonfoot[int(g)] for g in collision_geoms], dtype=wp.int32, device=wdev)
+        # Column indices straight from the backend's model layout (the Sim's slices derive from it).
+        lay = sim._layout
+
+        def ints(idx) -> wp.array:
+            return wp.array([int(i) for i in idx], dtype=wp.int32, device=wdev)
+
+        self._joint_q, self._joint_d, self._torque = ints(lay.joint_qpos), ints(lay.joint_dof), ints(lay.torque)
+        self._collision = ints([lay.nonfoot_found[int(g)] for g in collision_geoms])
         self._foot0 = int(sim._sd_foot.start)
         self._legs = _leg_constants(wdev)
         self._threshold = float(sim.cfg.contact_force_threshold_n)
