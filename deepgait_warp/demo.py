@@ -4,21 +4,33 @@
 2. Evaluates the shipped Gait Planner on Flat-World and Temple-Ascent with the
    transition LP (ESR, phases to goal, infeasible endings).
 3. Draws one planned episode per terrain, top-down on the terrain's elevation.
-4. Evaluates the shipped Gait Controller tracking crawl plans in physics on Flat-World.
+4. Evaluates the shipped Gait Controller tracking crawl plans in physics on Flat-World,
+   beside the zero-action baseline (the default stance held) on the same plans and seeds.
+5. Prints the figures as one table and writes them to ``summary.json`` and ``summary.md``.
 
 Everything lands under ``--out``; each step is the same CLI command a user would type.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
+import json
+import math
 import time
 from pathlib import Path
 
 from deepgait_warp.cli_types import int_at_least
 from deepgait_warp.errors import UserInputError
+from deepgait_warp.io_utils import atomic_write_text
+
+PLANNER_TERRAINS = ("flat_world", "temple_ascent")
+CONTROLLER_TERRAIN = "flat_world"
+CONTROLLER_ROBOTS = 8
 
 
 def _run(step: str, argv: list[str]) -> None:
+    """Run one CLI command, showing it and its own output."""
     from deepgait_warp.cli import main
 
     print(f"\n== {step}\n$ deepgait {' '.join(argv)}", flush=True)
@@ -29,16 +41,70 @@ def _run(step: str, argv: list[str]) -> None:
     print(f"({time.monotonic() - t0:.1f} s)", flush=True)
 
 
+def _run_json(step: str, argv: list[str]) -> dict:
+    """Run one CLI command with ``--json`` and return its figures (the table shows them)."""
+    from deepgait_warp.cli import main
+
+    argv = [*argv, "--json"]
+    print(f"\n== {step}\n$ deepgait {' '.join(argv)}", flush=True)
+    t0 = time.monotonic()
+    captured = io.StringIO()
+    with contextlib.redirect_stdout(captured):
+        status = main(argv)
+    if status != 0:
+        raise UserInputError(f"demo step {step!r} failed with status {status}")
+    print(f"({time.monotonic() - t0:.1f} s)", flush=True)
+    return json.loads(captured.getvalue())
+
+
+def _percent(share: float | None) -> str:
+    return "-" if share is None or (isinstance(share, float) and math.isnan(share)) else f"{100 * share:.1f} %"
+
+
+def _number(value: float | None, fmt: str) -> str:
+    return "-" if value is None else format(value, fmt)
+
+
+def summary_markdown(summary: dict) -> str:
+    """The demo's figures as Markdown tables (printed, and written to summary.md)."""
+    lines = ["### Gait Planner (LP transitions, shipped policies)", "",
+             "| terrain | episodes | ESR | mean phases to goal | infeasible endings | time-outs |",
+             "|---|---|---|---|---|---|"]
+    for terrain, r in summary["planner"].items():
+        lines.append(f"| {terrain} | {r['episodes']} | {_percent(r['esr'])} | "
+                     f"{_number(r['mean_phases_to_goal'], '.1f')} | {_percent(r['infeasible_rate'])} | "
+                     f"{_percent(r['time_out_rate'])} |")
+    lines += ["", f"### Gait Controller on {CONTROLLER_TERRAIN} (cyclic crawl plans, physics)", "",
+              "| policy | episodes | footholds within 5 cm | touchdowns | touchdown error | "
+              "contact agreement | falls per minute |",
+              "|---|---|---|---|---|---|---|"]
+    for name, r in summary["controller"].items():
+        lines.append(f"| {name} | {r['episodes']} | {_percent(r['footholds_reached_share'])} | {r['touchdowns']} | "
+                     f"{_number(r['touchdown_error_m'], '.3f')} m | {_percent(r['contact_schedule_agreement'])} | "
+                     f"{r['falls_per_minute']:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
 def cmd_demo(args) -> int:
     out = Path(args.out)
     episodes = str(args.episodes)
     _run("terrain", ["terrain", "generate", "temple_ascent", "--out", str(out / "terrain")])
-    for terrain in ("flat_world", "temple_ascent"):
-        _run(f"planner ESR on {terrain}", ["eval", "planner", "--terrain", terrain, "--episodes", episodes])
+    summary: dict = {"planner": {}, "controller": {}}
+    for terrain in PLANNER_TERRAINS:
+        summary["planner"][terrain] = _run_json(
+            f"planner ESR on {terrain}", ["eval", "planner", "--terrain", terrain, "--episodes", episodes])
         _run(f"planned episode on {terrain}",
              ["plot", "plan", "--terrain", terrain, "--out", str(out / f"plan_{terrain}.png")])
-    _run("controller on flat_world", ["eval", "controller", "--terrain", "flat_world", "--episodes", "8", "--num-envs", "8"])
-    print(f"\ndemo done: pictures and files under {out}/")
+    controller_argv = ["eval", "controller", "--terrain", CONTROLLER_TERRAIN,
+                       "--episodes", str(CONTROLLER_ROBOTS), "--num-envs", str(CONTROLLER_ROBOTS)]
+    summary["controller"]["shipped policy"] = _run_json(f"controller on {CONTROLLER_TERRAIN}", controller_argv)
+    summary["controller"]["zero action (baseline)"] = _run_json(
+        f"baseline on {CONTROLLER_TERRAIN}: zero actions", [*controller_argv, "--zero-policy"])
+    table = summary_markdown(summary)
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
+    atomic_write_text(out / "summary.md", table)
+    print("\n" + table)
+    print(f"demo done: pictures and files under {out}/ (figures: summary.json, summary.md)")
     return 0
 
 

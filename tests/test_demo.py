@@ -11,3 +11,41 @@ def test_demo_bad_input(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and all(line.startswith("deepgait: error:") for line in err)
     assert not (tmp_path / "d").exists()
+
+
+def test_demo_writes_its_files_and_sane_figures(tmp_path, capsys):
+    """The README's main job on a small setting: every file it names, figures in range."""
+    import json
+
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--episodes", "3"]) == 0
+    printed = capsys.readouterr().out
+
+    for name in ("terrain/temple_ascent.obj", "terrain/temple_ascent.toml"):
+        assert (out / name).stat().st_size > 100, name
+    for name in ("terrain/temple_ascent.png", "plan_flat_world.png", "plan_temple_ascent.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+    assert not list(out.rglob("*.tmp*")), "a temporary file was left behind"
+
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["planner"]) == {"flat_world", "temple_ascent"}
+    for terrain, r in summary["planner"].items():
+        assert r["episodes"] == 3 and r["feasibility"] == "lp"
+        ended = r["esr"] + r["infeasible_rate"] + r["solver_failed_rate"] + r["time_out_rate"]
+        assert abs(ended - 1.0) < 1e-9, f"{terrain}: episode endings do not add up: {r}"
+    # The shipped Flat-World planner reaches nearly every goal (99.7 % over 300 episodes).
+    assert summary["planner"]["flat_world"]["esr"] >= 2 / 3
+    assert 5 <= summary["planner"]["flat_world"]["mean_phases_to_goal"] <= 200
+
+    policy, zero = summary["controller"]["shipped policy"], summary["controller"]["zero action (baseline)"]
+    for r in (policy, zero):
+        assert r["episodes"] == 8 and r["terrain"] == "flat_world"
+        assert 0.0 <= r["contact_schedule_agreement"] <= 1.0 and r["falls_per_minute"] >= 0.0
+    assert zero["policy"] == "zero actions" and policy["policy"].endswith(".pt")
+    # The policy steps: it makes touchdowns where holding the stance makes (almost) none.
+    assert policy["touchdowns"] > 10 * max(zero["touchdowns"], 1)
+    assert 0.0 <= policy["footholds_reached_share"] <= 1.0 and 0.0 < policy["touchdown_error_m"] < 1.0
+
+    table = (out / "summary.md").read_text()
+    assert table in printed
+    assert f"| flat_world | 3 | {100 * summary['planner']['flat_world']['esr']:.1f} % |" in table

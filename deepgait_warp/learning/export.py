@@ -14,7 +14,7 @@ from deepgait_warp.learning.checkpoint import actor_from_checkpoint
 
 
 def _export_module(actor: torch.nn.Module, path: Path) -> torch.nn.Module:
-    onnx_model = actor.as_onnx(verbose=False)
+    onnx_model = actor.as_onnx()
     onnx_model.to("cpu").eval()
     inputs = onnx_model.get_dummy_inputs()
     names = list(onnx_model.input_names)
