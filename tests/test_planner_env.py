@@ -7,7 +7,8 @@ import torch
 from deepgait_warp.planner.actions import CONTACT_TABLE, action_dim, decode_actions, encode_example
 from deepgait_warp.planner.config import default_config
 from deepgait_warp.planner.env import PlannerEnv
-from deepgait_warp.planner.transition import INFEASIBLE, TransitionCheck
+from deepgait_warp.planner.transition import TransitionCheck
+from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE
 
 
 def _lp_available() -> bool:
@@ -31,7 +32,7 @@ def test_feasible_proposal_becomes_the_state(mode):
     a = encode_example(env.cfg.action, 0, n=env.num_envs)
     proposal, _ = decode_actions(a, env.phase, env.view.height_at, env.cfg.action)
     obs, rew, dones, extras = env.step(a)
-    assert (env.last_info["status"] == 0).all()
+    assert (env.last_info["status"] == FEASIBLE).all()
     assert not dones.any() and not extras["time_outs"].any()
     assert torch.allclose(env.phase.position, proposal.position)
     assert torch.allclose(env.phase.feet, proposal.feet)
@@ -44,11 +45,11 @@ def test_lift_then_step_keeps_stance_feet_fixed(mode):
     env = make(feasibility=mode)
     feet0 = env.phase.feet.clone()
     env.step(encode_example(env.cfg.action, 1, n=env.num_envs))          # lift LF
-    assert (env.last_info["status"] == 0).all()
+    assert (env.last_info["status"] == FEASIBLE).all()
     assert torch.equal(env.phase.contacts, CONTACT_TABLE[1].expand(env.num_envs, 4))
     assert torch.equal(env.phase.feet, feet0)                             # nobody moved yet
     env.step(encode_example(env.cfg.action, 0, n=env.num_envs))  # LF lands 0.1 m ahead
-    assert (env.last_info["status"] == 0).all()
+    assert (env.last_info["status"] == FEASIBLE).all()
     assert torch.equal(env.phase.feet[:, 1:], feet0[:, 1:])               # stance feet did not slide
     yaw = env.phase.yaw
     fwd = torch.stack([yaw.cos(), yaw.sin()], -1)
@@ -67,7 +68,7 @@ def test_infeasible_proposal_ends_the_episode_with_the_penalty(mode):
     _, rew, dones, extras = env.step(a)
     status = env.last_info["status"]
     assert status[0] == INFEASIBLE
-    assert (status[1:] == 0).all()
+    assert (status[1:] == FEASIBLE).all()
     assert dones[0] and not extras["time_outs"][0] and not dones[1:].any()
     assert rew[0] <= -env.cfg.reward.infeasible + 1e-6
     assert extras["episode"]["infeasible"].tolist() == [1.0]

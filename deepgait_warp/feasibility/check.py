@@ -32,17 +32,17 @@ from deepgait_warp.errors import UserInputError
 from deepgait_warp.feasibility import assembly
 from deepgait_warp.feasibility.certify import certify
 from deepgait_warp.feasibility.config import FeasibilityConfig
-from deepgait_warp.feasibility.solve import FEASIBLE, INFEASIBLE, SOLVER_FAILED, solve_batch
+from deepgait_warp.feasibility.solve import solve_batch
 from deepgait_warp.phases import SupportPhase
 from deepgait_warp.robot.reach import feet_within_reach
+from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE, STATUS_NAMES
 
-STATUS_NAMES = {FEASIBLE: "FEASIBLE", INFEASIBLE: "INFEASIBLE", SOLVER_FAILED: "SOLVER_FAILED"}
 _BOX_TOL_M = 1e-9
 
 
 @dataclass
 class FeasibilityResult:
-    status: torch.Tensor  # (N,) int64: FEASIBLE=0, INFEASIBLE=1, SOLVER_FAILED=2
+    status: torch.Tensor  # (N,) int64: deepgait_warp.transition_status codes
     feasible: torch.Tensor  # (N,) bool
     com_control_point: torch.Tensor  # (N,3) world frame, m; NaN where not feasible
     # feasible / infeasible / solver_failed / prefiltered / total; certified: FEASIBLE by the fast path

@@ -63,7 +63,8 @@ def load_cases(path: str) -> tuple[SupportPhase, SupportPhase, torch.Tensor]:
 
 
 def _check(args) -> int:
-    from deepgait_warp.feasibility.check import STATUS_NAMES, check_transitions
+    from deepgait_warp.feasibility.check import check_transitions
+    from deepgait_warp.transition_status import STATUS_NAMES
 
     prev, nxt, mu = load_cases(args.file)
     res = check_transitions(prev, nxt, mu)

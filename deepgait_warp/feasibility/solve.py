@@ -31,8 +31,8 @@ import torch
 
 from deepgait_warp.feasibility.assembly import LPBatch
 from deepgait_warp.feasibility.config import FeasibilityConfig
+from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE, SOLVER_FAILED
 
-FEASIBLE, INFEASIBLE, SOLVER_FAILED = 0, 1, 2
 _dense = proxsuite.proxqp.dense
 _OUT = proxsuite.proxqp.QPSolverOutput
 # Below this many cases a thread team costs more than it saves: solve in-line.

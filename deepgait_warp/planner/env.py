@@ -27,7 +27,8 @@ from deepgait_warp.planner.config import PlannerEnvConfig
 from deepgait_warp.planner.episodes import EpisodeSampler
 from deepgait_warp.planner.observations import build_observations, state_vector
 from deepgait_warp.planner.rewards import compute_rewards, foothold_terms
-from deepgait_warp.planner.transition import SOLVER_FAILED, INFEASIBLE, TransitionCheck
+from deepgait_warp.planner.transition import TransitionCheck
+from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE, SOLVER_FAILED
 
 
 class PlannerEnv(VecEnv):
@@ -66,7 +67,7 @@ class PlannerEnv(VecEnv):
         prev = self.phase
         proposal, info = decode_actions(actions, prev, self.view.height_at, cfg.action)
         status = self.transition(prev, proposal)
-        accepted = status == 0
+        accepted = status == FEASIBLE
 
         stance = prev.contacts.float()
         ref_ground = (prev.feet[:, :, 2] * stance).sum(1) / stance.sum(1).clamp_min(1.0)

@@ -24,6 +24,7 @@ from deepgait_warp.planner.actions import NOMINAL_FEET_XY
 from deepgait_warp.planner.config import ActionConfig, EpisodeConfig
 from deepgait_warp.planner.state import PhaseBatch, rotation_from_euler
 from deepgait_warp.planner.support import reach_box
+from deepgait_warp.transition_status import FEASIBLE
 
 MAX_ROUNDS = 50
 FLAT_TOLERANCE_M = 0.01
@@ -141,7 +142,7 @@ class EpisodeSampler:
                 if self.stand_check is None or todo.numel() == 0:
                     break
                 rows = self._phase(start[todo], euler[todo], feet[todo], base_z[todo], timing[todo])
-                valid[todo] = (self.stand_check(rows, rows) == 0).cpu()
+                valid[todo] = (self.stand_check(rows, rows) == FEASIBLE).cpu()
                 checked[todo] = True
                 continue
             s2, g2, e2, f2, z2, t2, v2 = self._draw(int(bad.numel()))

@@ -15,6 +15,7 @@ import torch
 
 from deepgait_warp.config import from_dict, to_dict
 from deepgait_warp.planner.config import PlannerEnvConfig, default_config
+from deepgait_warp.transition_status import INFEASIBLE, SOLVER_FAILED
 
 
 def env_config_for(meta: dict | None, terrain: str, num_envs: int, seed: int, **overrides) -> PlannerEnvConfig:
@@ -56,8 +57,8 @@ def evaluate_policy(policy, cfg: PlannerEnvConfig, env=None) -> dict:
         info = env.last_info
         new = dones.bool().cpu() & ~finished
         success |= new & info["reached"].cpu()
-        infeasible |= new & (info["status"].cpu() == 1)
-        solver |= new & (info["status"].cpu() == 2)
+        infeasible |= new & (info["status"].cpu() == INFEASIBLE)
+        solver |= new & (info["status"].cpu() == SOLVER_FAILED)
         timeout |= new & info["time_outs"].cpu()
         phases = torch.where(new, info["episode_length"].cpu().float(), phases)
         finished |= new

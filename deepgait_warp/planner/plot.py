@@ -16,6 +16,7 @@ import torch
 from deepgait_warp.io_utils import atomic_path
 from deepgait_warp.planner.actions import CONTACT_NAMES
 from deepgait_warp.planner.config import PlannerEnvConfig
+from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE, SOLVER_FAILED
 
 LEG_COLOURS = {"LF": "tab:red", "RF": "tab:blue", "LH": "tab:orange", "RH": "tab:green"}
 LEGS = tuple(LEG_COLOURS)
@@ -45,12 +46,12 @@ def rollout_episode(policy, cfg: PlannerEnvConfig, env=None) -> dict:
         obs, _, dones, _ = env.step(policy(obs))
         info = env.last_info
         status = int(info["status"][0])
-        if status == 0:
+        if status == FEASIBLE:
             phases.append(snap(info["proposal"], 0, CONTACT_NAMES[int(info["config_index"][0])],
                                info["landing"][0].numpy()))
         if bool(dones[0]):
             outcome = ("success" if bool(info["reached"][0]) else
-                       "infeasible" if status == 1 else "solver failure" if status == 2 else "time-out")
+                       "infeasible" if status == INFEASIBLE else "solver failure" if status == SOLVER_FAILED else "time-out")
             break
     return {"phases": phases, "goal": goal.numpy(), "outcome": outcome, "view": env.view}
 

@@ -12,6 +12,7 @@ import torch
 
 from deepgait_warp.planner.config import RewardConfig
 from deepgait_warp.planner.state import PhaseBatch, wrap_angle
+from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE, SOLVER_FAILED
 
 RING_POINTS = 8
 
@@ -38,12 +39,12 @@ def foothold_terms(feet: torch.Tensor, landing: torch.Tensor, height_at, ref_gro
 def compute_rewards(prev: PhaseBatch, nxt: PhaseBatch, goal: torch.Tensor, status: torch.Tensor,
                     reached: torch.Tensor, edge: torch.Tensor, gap: torch.Tensor,
                     cfg: RewardConfig) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-    """``nxt`` is the proposal; progress and heading count only where it was accepted (status 0).
+    """``nxt`` is the proposal; progress and heading count only where it was accepted (FEASIBLE).
 
     Progress is measured on the support (the mean xy of the four feet), not on the base: moving
     the base over fixed feet earns nothing, only steps towards the goal do (a base shift toward
     the goal is bounded by the legs' reach and would otherwise be a local optimum)."""
-    accepted = status == 0
+    accepted = status == FEASIBLE
     d_prev = (goal[:, :2] - prev.feet[..., :2].mean(1)).norm(dim=1)
     d_next = (goal[:, :2] - nxt.feet[..., :2].mean(1)).norm(dim=1)
     heading = torch.atan2(goal[:, 1] - nxt.position[:, 1], goal[:, 0] - nxt.position[:, 0])
@@ -52,8 +53,8 @@ def compute_rewards(prev: PhaseBatch, nxt: PhaseBatch, goal: torch.Tensor, statu
     terms = {
         "progress": cfg.progress * (d_prev - d_next) * af,
         "success": cfg.success * reached.float(),
-        "infeasible": -cfg.infeasible * (status == 1).float(),
-        "solver_failed": -cfg.solver_failed * (status == 2).float(),
+        "infeasible": -cfg.infeasible * (status == INFEASIBLE).float(),
+        "solver_failed": -cfg.solver_failed * (status == SOLVER_FAILED).float(),
         "foothold_edge": -cfg.foothold_edge * edge * af,
         "foothold_gap": -cfg.foothold_gap * gap * af,
         "heading": -cfg.heading * yaw_err * af,

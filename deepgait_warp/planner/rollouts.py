@@ -38,6 +38,7 @@ from deepgait_warp.errors import UserInputError
 from deepgait_warp.io_utils import atomic_path
 from deepgait_warp.planner.config import PlannerEnvConfig
 from deepgait_warp.planner.state import wrap_angle
+from deepgait_warp.transition_status import FEASIBLE
 
 LIBRARY_VERSION = 1
 DEFAULT_MIN_PHASES = 5
@@ -65,7 +66,7 @@ def rollout_phases(policy, cfg: PlannerEnvConfig, env=None) -> dict[str, torch.T
     for _ in range(env.max_episode_length + 1):
         obs, _, dones, _ = env.step(policy(obs))
         info = env.last_info
-        rows = (active & (info["status"] == 0)).nonzero().flatten()
+        rows = (active & (info["status"] == FEASIBLE)).nonzero().flatten()
         if rows.numel():
             slot = count[rows]
             for name, dst in buf.items():

@@ -21,7 +21,7 @@ from deepgait_warp.planner.state import PhaseBatch, yaw_rotate
 from deepgait_warp.planner.support import inside_support
 from deepgait_warp.robot.reach import DEFAULT_REACH, feet_within_reach
 
-FEASIBLE, INFEASIBLE, SOLVER_FAILED = 0, 1, 2
+from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE
 
 MARGIN_M = 0.02
 MAX_MEAN_SPEED_M_S = 0.8

@@ -2,7 +2,7 @@
 
 ``lp`` calls ``deepgait_warp.feasibility.check_transitions`` (the CROC-style LP, paper Sec.
 III.A); ``static`` calls the quasi-static stand-in of ``planner/static_check.py``. Both return a
-status per environment: FEASIBLE (0), INFEASIBLE (1), SOLVER_FAILED (2).
+status per environment (``deepgait_warp.transition_status``).
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ import torch
 from deepgait_warp.planner import static_check
 from deepgait_warp.planner.state import PhaseBatch
 
-FEASIBLE, INFEASIBLE, SOLVER_FAILED = 0, 1, 2
 
 
 class TransitionCheck:
