@@ -35,7 +35,7 @@ def test_certificates_pass_the_solver_rule_and_never_contradict_it():
     resid, _ = verify(lp, z[ok], torch.nonzero(ok).squeeze(-1))
     assert (resid <= cfg.verify_tol).all()
     assert (z[ok] >= lp.z_lower[ok]).all() and (z[ok] <= lp.z_upper[ok]).all()
-    status, _ = solve_batch(lp, cfg)
+    status, _, _ = solve_batch(lp, cfg)
     assert (torch.from_numpy(status)[ok] == FEASIBLE).all()
 
 

@@ -193,17 +193,21 @@ def test_proxsuite_verdicts_match_highs(mode):
     from scipy.optimize import linprog
 
     from deepgait_warp.feasibility import assembly
+    from deepgait_warp.feasibility.check import _prefilter
     from deepgait_warp.feasibility.solve import solve_batch
 
     cfg = FeasibilityConfig(mode=mode)
     prev, nxt = random_crawl_steps(60 if mode == "discrete" else 20, seed=13)
     mu = torch.full((len(prev),), 0.7, dtype=torch.float64)
-    lp = assembly.assemble(assembly.make_transition(prev, nxt, mu, cfg), cfg)
-    status, _ = solve_batch(lp, cfg)
-    for i in range(len(prev)):
+    tr = assembly.make_transition(prev, nxt, mu, cfg)
+    # What check_transitions hands to the solver: the cases its structural pre-filter does not answer
+    # (an empty box, an end CoM outside it: rows no x can satisfy, where proxsuite may not converge).
+    keep = torch.nonzero(~_prefilter(prev, nxt, tr, cfg)).squeeze(-1)
+    assert len(keep) >= len(prev) // 3
+    lp = assembly.assemble(tr.select(keep), cfg)
+    status, _, _ = solve_batch(lp, cfg)
+    for i in range(len(keep)):
         A, b, C, lo, up, zl, zu = (t[i].numpy() for t in (lp.A, lp.b, lp.C, lp.l, lp.u, lp.z_lower, lp.z_upper))
-        if (lo > up).any():  # an empty kinematic box: the pre-filter's job, proxsuite may not converge
-            continue
         assert int(status[i]) != SOLVER_FAILED, i
         res = linprog(np.zeros(A.shape[1]), A_ub=np.vstack([C, -C]), b_ub=np.r_[np.minimum(up, 1e9), np.minimum(-lo, 1e9)],
                       A_eq=A, b_eq=b, bounds=list(zip(zl, zu)), method="highs")
@@ -217,3 +221,37 @@ def test_backends_agree():
     batch = verdict(prev, nxt, backend="batchqp")
     assert box.status.tolist() == batch.status.tolist()
     assert box.counts["solver_failed"] == 0
+
+
+def _tiny_lp(total: float):
+    """z1 + z2 = total with 0 <= z <= 1 and one row 0 <= z1 - z2 <= 0.5 (float64 LPBatch, N=1)."""
+    from deepgait_warp.feasibility.assembly import LPBatch
+
+    t = lambda v: torch.tensor([v], dtype=torch.float64)  # noqa: E731
+    return LPBatch(A=t([[1.0, 1.0]]), b=t([total]), C=t([[1.0, -1.0]]), l=t([0.0]), u=t([0.5]),
+                   z_lower=t([0.0, 0.0]), z_upper=t([1.0, 1.0]), num_x=2)
+
+
+def test_farkas_margin_proves_infeasibility_and_nothing_else():
+    from deepgait_warp.feasibility.solve import farkas_margin
+
+    y = torch.tensor([[-1.0]], dtype=torch.float64)
+    w = torch.zeros(1, 1, dtype=torch.float64)
+    # z1 + z2 = 3 cannot hold with z <= 1: y = -1 is a certificate (either sign of the ray counts).
+    assert float(farkas_margin(_tiny_lp(3.0), y, w)) > 0.1
+    assert float(farkas_margin(_tiny_lp(3.0), -y, w)) > 0.1
+    # A feasible LP (z = (0.75, 0.75)) has no certificate: no ray may pass.
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(200):
+        yy = torch.randn(1, 1, generator=gen, dtype=torch.float64)
+        ww = torch.randn(1, 1, generator=gen, dtype=torch.float64)
+        assert float(farkas_margin(_tiny_lp(1.5), yy, ww)) <= 1e-12
+
+
+def test_every_infeasible_verdict_of_the_solver_is_proven_or_counted():
+    """On random crawl steps the solver's INFEASIBLE answers that no certificate backs are counted,
+    and rare (the pre-filter's answers need none: they are structural)."""
+    prev, nxt = random_crawl_steps(200, seed=21)
+    res = check_transitions(prev, nxt, mu=0.7, config=FeasibilityConfig(certificate_fast_path=False))
+    assert res.counts["unproven_infeasible"] <= res.counts["infeasible"]
+    assert res.counts["unproven_infeasible"] <= 0.02 * res.counts["total"]

@@ -71,11 +71,10 @@ def test_ik_flags_unreachable_targets():
     assert torch.isfinite(q).all()
 
 
-def test_standing_workspace_within_max_reach():
+def test_standing_workspace_within_reach():
     # Standing workspace: default stance +-0.3 rad HAA, +-0.5 HFE, +-0.2 KFE (knee bent >= 0.6 rad).
     from deepgait_warp.robot import reach
 
-    limits = reach.ReachLimits()
     rng = np.random.default_rng(3)
     n = 2000
     dq = np.concatenate([rng.uniform(-0.3, 0.3, (n, 4, 1)), rng.uniform(-0.5, 0.5, (n, 4, 1)),
@@ -83,6 +82,13 @@ def test_standing_workspace_within_max_reach():
     q = default_stance(n, dtype=torch.float64) + torch.tensor(dq)
     contact = forward_kinematics(q, point="centre")
     contact[..., 2] -= ANYMAL_B.foot_radius_m  # bottom of the foot sphere
-    hips = reach.hip_positions_base_m()
-    dist = (contact - hips).norm(dim=-1)
-    assert float(dist.max()) <= limits.max_hip_to_foot_m
+    level = torch.eye(3, dtype=torch.float64).expand(n, 3, 3)
+    assert reach.feet_within_reach(level, torch.zeros(n, 3, dtype=torch.float64), contact,
+                                   torch.ones(n, 4, dtype=torch.bool)).all()
+    # A straight leg (knee bent 0.05 rad) reaches past the ball: the limit is not vacuous.
+    q = default_stance(1, dtype=torch.float64)
+    q[0, 1], q[0, 2] = 0.0, -0.05
+    straight = forward_kinematics(q)
+    straight[..., 2] -= ANYMAL_B.foot_radius_m
+    assert not bool(reach.feet_within_reach(level[:1], torch.zeros(1, 3, dtype=torch.float64), straight,
+                                            torch.tensor([[True, False, False, False]]))[0])

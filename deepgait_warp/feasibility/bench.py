@@ -21,13 +21,16 @@ from deepgait_warp.phases import SupportPhase
 from deepgait_warp.robot.reach import hfe_positions_base_m
 
 
-def random_crawl_steps(num: int, seed: int = 0) -> tuple[SupportPhase, SupportPhase]:
+def random_crawl_steps(num: int, seed: int = 0, stance_xy_m: torch.Tensor | None = None) -> tuple[SupportPhase, SupportPhase]:
     """N crawl-step transitions (4 feet -> 3 feet) of the nominal robot on flat ground.
 
-    prev: all four feet near the nominal stance under the HFE joints (±5 cm), base 0.50 m
+    prev: all four feet near a stance under the HFE joints (±5 cm; narrower than the default
+    stance, so that the swing foot's 0.1-0.2 m step stays within reach and the cases exercise
+    the LP rather than the reach pre-filter), base 0.50 m
     high (±3 cm), random heading, small velocity, t_S in [0.4, 1.0] s. nxt: one random foot
     lifted; the base moved 0-120 % of the way towards the remaining triangle's centroid (with
-    noise, so some cases are infeasible), t_E in [0.3, 0.8] s, near rest.
+    noise, so some cases are infeasible), t_E in [0.3, 0.8] s, near rest. ``stance_xy_m`` (4,2)
+    replaces the stance under the HFE joints.
     """
     g = torch.Generator().manual_seed(seed)
     rnd = lambda *shape: torch.rand(*shape, generator=g, dtype=torch.float64)  # noqa: E731
@@ -35,7 +38,7 @@ def random_crawl_steps(num: int, seed: int = 0) -> tuple[SupportPhase, SupportPh
     base_xy = (rnd(num, 2) * 2 - 1) * 2.0
     cy, sy = yaw.cos(), yaw.sin()
     rot2 = torch.stack([torch.stack([cy, -sy], -1), torch.stack([sy, cy], -1)], -2)  # (N,2,2)
-    nominal = hfe_positions_base_m()[:, :2]  # (4,2)
+    nominal = hfe_positions_base_m()[:, :2] if stance_xy_m is None else stance_xy_m  # (4,2)
     feet_local = nominal[None] + (rnd(num, 4, 2) * 2 - 1) * 0.05
     feet_xy = base_xy[:, None] + torch.einsum("nij,nfj->nfi", rot2, feet_local)
     feet = torch.cat([feet_xy, torch.zeros(num, 4, 1, dtype=torch.float64)], -1)

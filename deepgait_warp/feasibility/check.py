@@ -45,7 +45,8 @@ class FeasibilityResult:
     status: torch.Tensor  # (N,) int64: deepgait_warp.transition_status codes
     feasible: torch.Tensor  # (N,) bool
     com_control_point: torch.Tensor  # (N,3) world frame, m; NaN where not feasible
-    # feasible / infeasible / solver_failed / prefiltered / total; certified: FEASIBLE by the fast path
+    # feasible / infeasible / solver_failed / prefiltered / total; certified: FEASIBLE by the fast path;
+    # unproven_infeasible: INFEASIBLE answers of the solver that no Farkas certificate backs (solve.py)
     counts: dict = field(default_factory=dict)
 
 
@@ -94,7 +95,7 @@ def _check(prev: SupportPhase, nxt: SupportPhase, mu, cfg: FeasibilityConfig) ->
         raise UserInputError("prev.t_switch / nxt.t_elapsed: negative duration; expected values >= 0 s")
     status = torch.full((N,), INFEASIBLE, dtype=torch.int64)
     point = torch.full((N, 3), float("nan"), dtype=torch.float64)
-    counts = {"total": N, "prefiltered": 0, "certified": 0}
+    counts = {"total": N, "prefiltered": 0, "certified": 0, "unproven_infeasible": 0}
     _run(prev, nxt, mu_t, cfg, status, point, counts)
     for code, name in STATUS_NAMES.items():
         counts[name.lower()] = int((status == code).sum())
@@ -136,6 +137,6 @@ def _run(prev, nxt, mu_t, cfg, status, point, counts) -> None:
             else:
                 origin = sub.origin
             if todo.numel():
-                st, z = solve_batch(lp, cfg)
+                st, z, counts["unproven_infeasible"] = solve_batch(lp, cfg)
                 status[todo] = torch.from_numpy(st)
                 point[todo] = torch.from_numpy(z[:, :3]) + origin

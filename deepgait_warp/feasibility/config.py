@@ -34,6 +34,10 @@ class FeasibilityConfig:
     backend: str = field(default="box", metadata=bounds(choices=("box", "batchqp")))
     # A SOLVED answer must reproduce the wrench to this residual (body weights) to count as FEASIBLE.
     verify_tol: float = field(default=1e-4, metadata=bounds(1e-12, 1.0))
+    # An INFEASIBLE answer counts as proven when its Farkas margin (solve.farkas_margin) exceeds this.
+    farkas_tol: float = field(default=1e-9, metadata=bounds(0.0, 1.0))
+    # Unproven INFEASIBLE answers are solved again with objective ½ε|z|² (ε = this); 0: not re-solved.
+    resolve_regularization: float = field(default=1e-2, metadata=bounds(0.0, 1.0))
     # Upper bound per generator weight, in body weights (no practical restriction).
     max_generator_weight: float = field(default=100.0, metadata=bounds(1.0, 1e6))
     # Certificate fast path (certify.py): try batched minimum-norm certificates first; a case is
