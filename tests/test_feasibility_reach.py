@@ -57,6 +57,17 @@ def _phases(base0, base1, feet0, feet1, contacts0, contacts1, yaw, offset, mirro
     return prev, nxt
 
 
+def _landing_case(yaw, offset, mirror):
+    """3 -> 4 feet: LF lands 0.15 m ahead while the CoM moves 5 cm forward over the hind feet."""
+    feet0 = FEET_M.clone()[None]
+    feet1 = feet0.clone()
+    feet1[0, 0, 0] += 0.15
+    base0 = torch.tensor([[-0.05, -0.05, HEIGHT_M]], dtype=torch.float64)
+    base1 = torch.tensor([[0.0, -0.05, HEIGHT_M]], dtype=torch.float64)
+    return _phases(base0, base1, feet0, feet1, torch.tensor([[False, True, True, True]]),
+                   torch.ones(1, 4, dtype=torch.bool), yaw, offset, mirror)
+
+
 TRANSFORMS = [(0.0, (0.0, 0.0, 0.0), False), (0.0, (0.0, 0.0, 0.0), True), (0.9, (2.5, -1.3, 0.4), False),
               (-2.4, (-4.0, 3.0, -0.2), True), (math.pi, (0.7, 0.7, 1.1), False)]
 
@@ -84,13 +95,7 @@ def test_crawl_lift_with_com_shift_into_the_triangle(mode, yaw, offset, mirror):
 @pytest.mark.parametrize("yaw,offset,mirror", TRANSFORMS)
 def test_foot_lands_ahead_while_the_com_moves(mode, yaw, offset, mirror):
     """3 -> 4 feet: LF lands 0.15 m ahead while the CoM moves 5 cm forward over the hind feet."""
-    feet0 = FEET_M.clone()[None]
-    feet1 = feet0.clone()
-    feet1[0, 0, 0] += 0.15
-    base0 = torch.tensor([[-0.05, -0.05, HEIGHT_M]], dtype=torch.float64)
-    base1 = torch.tensor([[0.0, -0.05, HEIGHT_M]], dtype=torch.float64)
-    prev, nxt = _phases(base0, base1, feet0, feet1, torch.tensor([[False, True, True, True]]),
-                        torch.ones(1, 4, dtype=torch.bool), yaw, offset, mirror)
+    prev, nxt = _landing_case(yaw, offset, mirror)
     assert check_transitions(prev, nxt, mu=MU, config=FeasibilityConfig(mode=mode)).status.tolist() == [FEASIBLE]
 
 
@@ -106,13 +111,7 @@ def test_a_false_infeasibility_claim_of_proxsuite_is_caught_and_solved_again(mon
 
     tight = ReachLimits(radius_m=0.556, z_max_m=0.5268)
     monkeypatch.setattr(assembly, "DEFAULT_REACH", tight)
-    feet0 = FEET_M.clone()[None]
-    feet1 = feet0.clone()
-    feet1[0, 0, 0] += 0.15
-    base0 = torch.tensor([[-0.05, -0.05, HEIGHT_M]], dtype=torch.float64)
-    base1 = torch.tensor([[0.0, -0.05, HEIGHT_M]], dtype=torch.float64)
-    prev, nxt = _phases(base0, base1, feet0, feet1, torch.tensor([[False, True, True, True]]),
-                        torch.ones(1, 4, dtype=torch.bool), 0.0, (0.0, 0.0, 0.0), True)
+    prev, nxt = _landing_case(0.0, (0.0, 0.0, 0.0), True)
     cfg = FeasibilityConfig(mode="discrete", samples_per_phase=3)
     lp = assembly.assemble(assembly.make_transition(prev, nxt, torch.tensor([MU], dtype=torch.float64), cfg), cfg)
     A, b, C, lo, up, zl, zu = (t[0].numpy() for t in (lp.A, lp.b, lp.C, lp.l, lp.u, lp.z_lower, lp.z_upper))
