@@ -2,8 +2,9 @@
 
 Where can a foot be relative to the base? Sample the leg's forward kinematics over the joint
 ranges a walking leg uses (``WorkspaceSampling``: HAA ±0.6 rad, HFE the default ±1.2 rad, the
-knee bent between 0.3 rad, away from the straight-leg singularity, and 2.2 rad) and the
-contact points (bottom of the foot sphere) fill, to within a few millimetres, a ball:
+knee bent between 0.3 rad, away from the straight-leg singularity, and 2.2 rad): the contact
+points (bottom of the foot sphere) lie in a ball and reach its surface, to within a few
+millimetres, everywhere but close under the body, where the HAA range ends:
 
 * centre ``workspace_centres_base_m()``: x of the HFE joint, y of the HAA axis, z of the base
   origin (the HFE swings the leg in its sagittal plane, the HAA rotates that plane about an
@@ -26,11 +27,11 @@ Two uses, one model:
    stance height h (half width sqrt((R² − h²) / 2) = 0.216 m), in z from ``z_min_m`` (base-box
    and knee clearance) to ``z_max_m`` (0.56 m, 2.3 cm short of the ball's depth). Up to the
    nominal height the box lies inside the ball; above it the box's corners leave it (at 0.56 m
-   they are 0.638 m from the ball's centre, 5.5 cm beyond its radius). The z range must stay this tall because the box ignores the base's
-   pitch: on stairs the feet of one stance stand up to two risers apart, which a box inscribed
-   in the ball over the whole range (±0.197 m up to 0.512 m) refuses. The ball check above
-   bounds both phases' poses exactly. It is a box because boxes of one phase intersect across
-   feet into one box: 3 two-sided LP rows per instant.
+   they are 0.638 m from the ball's centre, 5.5 cm beyond its radius). The z range is this
+   tall because the box ignores the base's pitch: on stairs the feet of one stance stand up to
+   two risers apart (docs/feasibility.md, "Kinematics"). The ball check above bounds both
+   phases' poses exactly. It is a box because boxes of one phase intersect across feet into
+   one box: 3 two-sided LP rows per instant.
 
 Units: m, rad. Frames: base x forward, y left, z up; the box is in the yaw-only frame.
 """
