@@ -25,6 +25,9 @@ class FeasibilityConfig:
     two_contact_slack_nm: float = field(default=1.5, metadata=bounds(0.0, 100.0))
     # Transitions shorter than this (t_S + t_E, s) are INFEASIBLE (no curve to fit).
     min_duration_s: float = field(default=1e-3, metadata=bounds(0.0, 1.0))
+    # proxsuite's primal proximal parameter ρ. Its own default, 1e-6, lets a few weakly
+    # infeasible LPs run for seconds (docs/feasibility.md, "On planner transitions ...").
+    rho: float = field(default=1e-5, metadata=bounds(1e-12, 1.0))
     # Solver: absolute tolerance in scaled units (body weights), iteration cap, threads.
     eps_abs: float = field(default=1e-6, metadata=bounds(1e-12, 1e-2))
     max_iter: int = field(default=200, metadata=bounds(1, 100000))

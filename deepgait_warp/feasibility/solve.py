@@ -66,7 +66,7 @@ def _solve_box(A, b, C, lo, up, zl, zu, cfg, regularization: float = 0.0):
         out = []
         for i in indices:
             res = _dense.solve_no_gil(H=H, g=g, A=A[i], b=b[i], C=C[i], l=lo[i], u=up[i], l_box=zl[i], u_box=zu[i],
-                                      eps_abs=cfg.eps_abs, eps_rel=0.0, max_iter=cfg.max_iter,
+                                      eps_abs=cfg.eps_abs, eps_rel=0.0, max_iter=cfg.max_iter, rho=cfg.rho,
                                       compute_preconditioner=False)  # rows are scaled by hand
             out.append((_verdict(res.info.status), res.x, res.y, res.z[:n_in]))
         return out
