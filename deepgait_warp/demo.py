@@ -29,32 +29,21 @@ CONTROLLER_TERRAIN = "flat_world"
 CONTROLLER_ROBOTS = 8
 
 
-def _run(step: str, argv: list[str]) -> None:
-    """Run one CLI command, showing it and its own output."""
+def _run(step: str, argv: list[str], figures: bool = False) -> dict | None:
+    """Run one CLI command, showing the command line. With ``figures`` it runs with ``--json``
+    and returns the figures (the summary table shows them); otherwise its own output shows."""
     from deepgait_warp.cli import main
 
-    print(f"\n== {step}\n$ deepgait {' '.join(argv)}", flush=True)
-    t0 = time.monotonic()
-    status = main(argv)
-    if status != 0:
-        raise UserInputError(f"demo step {step!r} failed with status {status}")
-    print(f"({time.monotonic() - t0:.1f} s)", flush=True)
-
-
-def _run_json(step: str, argv: list[str]) -> dict:
-    """Run one CLI command with ``--json`` and return its figures (the table shows them)."""
-    from deepgait_warp.cli import main
-
-    argv = [*argv, "--json"]
+    argv = [*argv, "--json"] if figures else argv
     print(f"\n== {step}\n$ deepgait {' '.join(argv)}", flush=True)
     t0 = time.monotonic()
     captured = io.StringIO()
-    with contextlib.redirect_stdout(captured):
+    with contextlib.redirect_stdout(captured) if figures else contextlib.nullcontext():
         status = main(argv)
     if status != 0:
         raise UserInputError(f"demo step {step!r} failed with status {status}")
     print(f"({time.monotonic() - t0:.1f} s)", flush=True)
-    return json.loads(captured.getvalue())
+    return json.loads(captured.getvalue()) if figures else None
 
 
 def _percent(share: float | None) -> str:
@@ -91,15 +80,15 @@ def cmd_demo(args) -> int:
     _run("terrain", ["terrain", "generate", "temple_ascent", "--out", str(out / "terrain")])
     summary: dict = {"planner": {}, "controller": {}}
     for terrain in PLANNER_TERRAINS:
-        summary["planner"][terrain] = _run_json(
-            f"planner ESR on {terrain}", ["eval", "planner", "--terrain", terrain, "--episodes", episodes])
+        summary["planner"][terrain] = _run(
+            f"planner ESR on {terrain}", ["eval", "planner", "--terrain", terrain, "--episodes", episodes], figures=True)
         _run(f"planned episode on {terrain}",
              ["plot", "plan", "--terrain", terrain, "--out", str(out / f"plan_{terrain}.png")])
     controller_argv = ["eval", "controller", "--terrain", CONTROLLER_TERRAIN,
                        "--episodes", str(CONTROLLER_ROBOTS), "--num-envs", str(CONTROLLER_ROBOTS)]
-    summary["controller"]["shipped policy"] = _run_json(f"controller on {CONTROLLER_TERRAIN}", controller_argv)
-    summary["controller"]["zero action (baseline)"] = _run_json(
-        f"baseline on {CONTROLLER_TERRAIN}: zero actions", [*controller_argv, "--zero-policy"])
+    summary["controller"]["shipped policy"] = _run(f"controller on {CONTROLLER_TERRAIN}", controller_argv, figures=True)
+    summary["controller"]["zero action (baseline)"] = _run(
+        f"baseline on {CONTROLLER_TERRAIN}: zero actions", [*controller_argv, "--zero-policy"], figures=True)
     table = summary_markdown(summary)
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
     atomic_write_text(out / "summary.md", table)

@@ -22,6 +22,7 @@ import time
 import torch
 
 from deepgait_warp.cli_output import quiet_stdout
+from deepgait_warp.cli_types import int_at_least
 from deepgait_warp.feasibility import FEASIBLE, INFEASIBLE, SOLVER_FAILED, FeasibilityConfig, check_transitions
 from deepgait_warp.phases import SupportPhase
 from deepgait_warp.planner.actions import decode_actions
@@ -56,8 +57,8 @@ def collect(terrain: str, envs: int, steps: int, noise: float, seed: int) -> tup
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--terrain", default="temple_ascent")
-    parser.add_argument("--envs", type=int, default=256)
-    parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument("--envs", type=int_at_least(1), default=256)
+    parser.add_argument("--steps", type=int_at_least(1), default=20)
     parser.add_argument("--noise", type=float, default=0.5)
     parser.add_argument("--samples", type=int, nargs="+", default=[3, 5, 8])
     parser.add_argument("--seed", type=int, default=30)

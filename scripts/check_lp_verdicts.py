@@ -1,4 +1,4 @@
-"""LP verdicts against an independent solver: proxsuite as it answers, the project's verdicts
+"""LP verdicts against an independent solver: proxsuite as it answers at its own defaults, the project's verdicts
 (INFEASIBLE claims proven by a Farkas certificate or solved again), and scipy's HiGHS on the
 same assembled LPs.
 
@@ -19,6 +19,7 @@ import proxsuite
 import torch
 from scipy.optimize import linprog
 
+from deepgait_warp.cli_types import int_at_least
 from deepgait_warp.feasibility import FeasibilityConfig, assembly, bench
 from deepgait_warp.feasibility.check import _prefilter
 from deepgait_warp.feasibility.solve import solve_batch
@@ -30,7 +31,7 @@ _OUT = proxsuite.proxqp.QPSolverOutput
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cases", type=int, default=400)
+    parser.add_argument("--cases", type=int_at_least(1), default=400)
     parser.add_argument("--seed", type=int, default=5)
     parser.add_argument("--mode", choices=("discrete", "continuous"), default="discrete")
     parser.add_argument("--stance", choices=("hfe", "default"), default="hfe")

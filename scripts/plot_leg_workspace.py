@@ -21,6 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
+from deepgait_warp.cli_types import int_at_least  # noqa: E402
 from deepgait_warp.io_utils import atomic_path  # noqa: E402
 from deepgait_warp.robot.kinematics import nominal_stance_height_m  # noqa: E402
 from deepgait_warp.robot.reach import (DEFAULT_REACH, WorkspaceSampling, default_stance_feet_base_m,  # noqa: E402
@@ -32,7 +33,7 @@ LF = 0
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="docs/images/leg_workspace.png")
-    parser.add_argument("--samples", type=int, default=200_000)
+    parser.add_argument("--samples", type=int_at_least(1000), default=200_000)
     args = parser.parse_args()
 
     feet = sample_leg_workspace(WorkspaceSampling(samples=args.samples))[:, LF].numpy()

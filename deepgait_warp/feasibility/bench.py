@@ -26,8 +26,7 @@ def random_crawl_steps(num: int, seed: int = 0, stance_xy_m: torch.Tensor | None
 
     prev: all four feet near a stance under the HFE joints (±5 cm; narrower than the default
     stance, so that the swing foot's 0.1-0.2 m step stays within reach and the cases exercise
-    the LP rather than the reach pre-filter), base 0.50 m
-    high (±3 cm), random heading, small velocity, t_S in [0.4, 1.0] s. nxt: one random foot
+    the LP rather than the reach pre-filter), base 0.50 m high (±3 cm), random heading, small velocity, t_S in [0.4, 1.0] s. nxt: one random foot
     lifted; the base moved 0-120 % of the way towards the remaining triangle's centroid (with
     noise, so some cases are infeasible), t_E in [0.3, 0.8] s, near rest. ``stance_xy_m`` (4,2)
     replaces the stance under the HFE joints.

@@ -102,6 +102,7 @@ def _solve_batchqp(A, b, C, lo, up, zl, zu, cfg):
         s.eps_abs = cfg.eps_abs
         s.eps_rel = 0.0
         s.max_iter = cfg.max_iter
+        s.default_rho = cfg.rho
         qp.init(H, g, A[i], b[i], C_all[i], l_all[i], u_all[i], compute_preconditioner=False)
         if not parallel:
             qp.solve()
@@ -196,9 +197,9 @@ def solve_batch(lp: LPBatch, cfg: FeasibilityConfig):
         sub = (A[unproven], b[unproven], C[unproven], lo[unproven], up[unproven], zl[unproven], zu[unproven])
         status[unproven], z[unproven], y[unproven], w[unproven] = _solve_box(
             *sub, cfg, regularization=cfg.resolve_regularization)
-        # a second solve that fails outright leaves the first (unproven) INFEASIBLE in place
-        status[unproven] = np.where(status[unproven] == SOLVER_FAILED, INFEASIBLE, status[unproven])
         _accept_solved(lp, cfg, status, z, unproven)
+        # a second solve that fails (outright, or SOLVED without re-verifying) leaves the first,
+        # unproven INFEASIBLE in place; its (y, w) prove nothing, so it is counted below
         status[unproven] = np.where(status[unproven] == SOLVER_FAILED, INFEASIBLE, status[unproven])
         unproven = _unproven(lp, cfg, status, y, w, unproven)
     z = np.where((status == FEASIBLE)[:, None], z, np.nan)
