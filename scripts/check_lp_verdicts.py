@@ -48,7 +48,7 @@ def main() -> int:
     counts = {"cases": args.cases, "to_the_lp": int(len(keep)), "highs_feasible": 0,
               "raw_proxsuite_false_infeasible": 0, "raw_proxsuite_false_feasible": 0, "raw_proxsuite_failed": 0,
               "project_false_infeasible": 0, "project_false_feasible": 0, "project_failed": 0,
-              "project_unproven_infeasible": unproven}
+              "project_unproven_infeasible": int(unproven.sum())}
     for i in range(len(keep)):
         A, b, C, lo, up, zl, zu = (t[i].numpy() for t in (lp.A, lp.b, lp.C, lp.l, lp.u, lp.z_lower, lp.z_upper))
         n = A.shape[1]

@@ -29,12 +29,23 @@ def test_certificates_pass_the_solver_rule_and_never_contradict_it():
     cfg = FeasibilityConfig()
     prev, nxt = random_crawl_steps(200, seed=29)
     mu = torch.full((200,), 0.7, dtype=torch.float64)
-    lp = assembly.assemble(assembly.make_transition(prev, nxt, mu, cfg), cfg)
-    ok, z = certify(lp, cfg.verify_tol)
-    assert ok.any() and torch.isnan(z[~ok]).all()
-    resid, _ = verify(lp, z[ok], torch.nonzero(ok).squeeze(-1))
+    blocks = assembly.build_blocks(assembly.make_transition(prev, nxt, mu, cfg), cfg)
+    ok, x = certify(blocks, cfg.verify_tol)
+    assert ok.any() and torch.isnan(x[~ok]).all()
+    # the certified free point must admit generator weights that pass the solver's own rule on the
+    # dense LP: find them by nnls per wrench point, then apply solve.verify
+    lp = blocks.dense()
+    from scipy.optimize import nnls
+    picked = torch.nonzero(ok).squeeze(-1)
+    lam = torch.zeros(len(picked), *blocks.lam_upper.shape[1:], dtype=torch.float64)
+    for row, i in enumerate(picked.tolist()):
+        for k, w in enumerate(blocks.widths):
+            rhs = (blocks.W[i, k] @ x[i] + blocks.w0[i, k]).numpy()
+            lam[row, k, :w] = torch.from_numpy(nnls(blocks.G[i, k, :, :w].numpy(), rhs)[0])
+    z = lp.pack(x[ok], lam)
+    resid, zz = verify(lp, z, picked)
     assert (resid <= cfg.verify_tol).all()
-    assert (z[ok] >= lp.z_lower[ok]).all() and (z[ok] <= lp.z_upper[ok]).all()
+    assert (zz >= lp.z_lower[ok]).all() and (zz <= lp.z_upper[ok]).all()
     status, _, _ = solve_batch(lp, cfg)
     assert (torch.from_numpy(status)[ok] == FEASIBLE).all()
 

@@ -2,6 +2,9 @@
 
 Unknowns z = [x (3), λ_1, …, λ_K]: x is the free CoM control point relative to the
 problem origin (the start CoM c0), λ_k ≥ 0 the generator weights of wrench point k.
+``build_blocks`` gives the LP in block form (LPBlocks: per wrench point W_k, w0_k, G_k; the
+geometric rows on x), which the certificate fast path works on; ``LPBlocks.dense`` lays it
+out as the dense matrices proxsuite takes (LPBatch), only for the cases that need the solver.
 Rows (all cases of a batch have the same sizes):
 
     equality    W_k x − G_k λ_k = −w0_k              6 per wrench point
@@ -174,6 +177,80 @@ def constraint_points(tr: Transition, cfg: FeasibilityConfig):
 
 
 @dataclass
+class LPBlocks:
+    """The LP of N cases in block form: what the certificate fast path needs, no dense matrices.
+
+    Wrench point k holds  W_k x + w0_k = G_k λ_k,  0 ≤ λ_k ≤ λ_upper_k,  and the geometric rows
+    lo ≤ rows·x ≤ hi,  |x| ≤ X_BOUND_M. ``dense`` lays the same LP out for proxsuite (LPBatch);
+    ``residual`` is the one re-verification rule for a candidate point of either form.
+    """
+
+    W: torch.Tensor  # (N,K,6,3)
+    w0: torch.Tensor  # (N,K,6)
+    G: torch.Tensor  # (N,K,6,c): generators of point k's stance, zero columns past its width
+    lam_upper: torch.Tensor  # (N,K,c): 0 on padding and on inactive feet
+    widths: tuple  # (K,) columns of point k's block in the dense LP
+    rows: torch.Tensor  # (N,R,3) kinematic and acceleration rows on x
+    rows_lo: torch.Tensor  # (N,R)
+    rows_hi: torch.Tensor  # (N,R)
+
+    def __len__(self) -> int:
+        return self.W.shape[0]
+
+    def select(self, index: torch.Tensor) -> "LPBlocks":
+        """The cases picked by an index tensor."""
+        pick = lambda t: t[index]  # noqa: E731
+        return LPBlocks(pick(self.W), pick(self.w0), pick(self.G), pick(self.lam_upper), self.widths,
+                        pick(self.rows), pick(self.rows_lo), pick(self.rows_hi))
+
+    def residual(self, x: torch.Tensor, lam: torch.Tensor):
+        """How far (x (N,3), λ (N,K,c)) is from satisfying the LP, after clipping both to their bounds.
+
+        Returns the larger of the equality residual and the violation of the geometric rows
+        (N,), and the clipped x and λ. NaN inputs give a NaN residual.
+        """
+        xc = x.clamp(-X_BOUND_M, X_BOUND_M)
+        lc = torch.minimum(lam.clamp_min(0.0), self.lam_upper)
+        eq = (self.W @ xc[:, None, :, None])[..., 0] + self.w0 - (self.G @ lc[..., None])[..., 0]
+        eq_res = eq.abs().flatten(1).amax(1)
+        if self.rows.shape[1]:
+            cx = (self.rows @ xc[..., None])[..., 0]
+            in_res = torch.maximum(self.rows_lo - cx, cx - self.rows_hi).amax(1)
+        else:
+            in_res = torch.zeros_like(eq_res)
+        return torch.maximum(eq_res, in_res), xc, lc
+
+    def offsets(self) -> list[int]:
+        """First column of each wrench point's block in the dense LP, and the column count at the end."""
+        out = [3]
+        for w in self.widths:
+            out.append(out[-1] + w)
+        return out
+
+    def dense(self) -> "LPBatch":
+        """The same LP as dense matrices (proxsuite's input)."""
+        N, K = self.W.shape[:2]
+        dtype = self.W.dtype
+        offsets = self.offsets()
+        n = offsets[-1]
+        A = torch.zeros(N, K, 6, n, dtype=dtype)
+        A[..., :3] = self.W
+        z_upper = torch.empty(N, n, dtype=dtype)
+        z_upper[:, :3] = X_BOUND_M
+        for k, w in enumerate(self.widths):
+            A[:, k, :, offsets[k]:offsets[k + 1]] = -self.G[:, k, :, :w]
+            z_upper[:, offsets[k]:offsets[k + 1]] = self.lam_upper[:, k, :w]
+        z_lower = torch.zeros(N, n, dtype=dtype)
+        z_lower[:, :3] = -X_BOUND_M
+        C = torch.zeros(N, self.rows.shape[1], n, dtype=dtype)
+        C[..., :3] = self.rows
+        # proxsuite wants finite bounds; ±1e20 acts as "none"
+        return LPBatch(A.reshape(N, 6 * K, n).contiguous(), (-self.w0).reshape(N, 6 * K).contiguous(), C,
+                       self.rows_lo.clamp_min(-1e20).contiguous(), self.rows_hi.clamp_max(1e20).contiguous(),
+                       z_lower, z_upper, wrench_blocks=tuple(zip(offsets[:-1], offsets[1:])), blocks=self)
+
+
+@dataclass
 class LPBatch:
     """Dense LP data for N cases (float64, C-contiguous torch tensors)."""
 
@@ -186,14 +263,31 @@ class LPBatch:
     z_upper: torch.Tensor  # (N, n)
     num_x: int = 3
     # (first, end) columns of −G_k for wrench point k, whose equality rows are 6k … 6k+5
-    # (the block structure certify.py uses; A[:, 6k:6k+6, :num_x] is W_k).
     wrench_blocks: tuple = ()
+    # the block form it was laid out from (None for a hand-made LP)
+    blocks: LPBlocks | None = None
 
     def select(self, index: torch.Tensor) -> "LPBatch":
         """The cases picked by an index tensor (same columns and rows)."""
         return LPBatch(*(t[index].contiguous() for t in (self.A, self.b, self.C, self.l, self.u, self.z_lower,
                                                           self.z_upper)), num_x=self.num_x,
-                       wrench_blocks=self.wrench_blocks)
+                       wrench_blocks=self.wrench_blocks,
+                       blocks=None if self.blocks is None else self.blocks.select(index))
+
+    def unpack(self, z: torch.Tensor):
+        """A dense point z (M, n) as (x (M,3), λ (M,K,c)) of the block form."""
+        lam = torch.zeros(z.shape[0], *self.blocks.lam_upper.shape[1:], dtype=z.dtype)
+        for k, (s, e) in enumerate(self.wrench_blocks):
+            lam[:, k, : e - s] = z[:, s:e]
+        return z[:, :3], lam
+
+    def pack(self, x: torch.Tensor, lam: torch.Tensor) -> torch.Tensor:
+        """The dense point of (x, λ) (inverse of ``unpack``)."""
+        z = torch.empty(x.shape[0], self.A.shape[-1], dtype=x.dtype)
+        z[:, :3] = x
+        for k, (s, e) in enumerate(self.wrench_blocks):
+            z[:, s:e] = lam[:, k, : e - s]
+        return z
 
 
 def _compact_stance(feet: torch.Tensor, contacts: torch.Tensor, keep: int):
@@ -202,11 +296,11 @@ def _compact_stance(feet: torch.Tensor, contacts: torch.Tensor, keep: int):
     return torch.gather(feet, 1, order[..., None].expand(-1, -1, 3)), torch.gather(contacts, 1, order)
 
 
-def assemble(tr: Transition, cfg: FeasibilityConfig) -> LPBatch:
+def build_blocks(tr: Transition, cfg: FeasibilityConfig) -> LPBlocks:
+    """The LP of every case in block form (no loop over cases)."""
     N = tr.duration_s.shape[0]
     dtype = tr.duration_s.dtype
     (W, w0, w_stance), (k_alpha, k_beta, k_stance), (a_alpha, a_beta) = constraint_points(tr, cfg)
-    K = len(w_stance)
     slack = cfg.two_contact_slack_nm / (cfg.mass_kg * GRAVITY_M_S2 * MOMENT_SCALE_M)
     gens, uppers = [], []
     for st in (OLD, COMMON, NEW):
@@ -219,24 +313,11 @@ def assemble(tr: Transition, cfg: FeasibilityConfig) -> LPBatch:
         G, up = cones.wrench_generators(feet, contacts, tr.mu, tr.yaw[st], cfg.num_generators, MOMENT_SCALE_M, slack)
         gens.append(G)
         uppers.append(up.clamp_max(cfg.max_generator_weight))
-    widths = [gens[st].shape[-1] for st in w_stance]
-    offsets = [3]
-    for w in widths:
-        offsets.append(offsets[-1] + w)
-    n = offsets[-1]
-
-    # equalities: block row k = [W_k, 0, …, −G_k, …, 0]
-    A = torch.zeros(N, K, 6, n, dtype=dtype)
-    A[:, :, :, :3] = W
-    z_upper = torch.empty(N, n, dtype=dtype)
-    z_upper[:, :3] = X_BOUND_M
-    for k, st in enumerate(w_stance):
-        A[:, k, :, offsets[k]:offsets[k + 1]] = -gens[st]
-        z_upper[:, offsets[k]:offsets[k + 1]] = uppers[st]
-    z_lower = torch.zeros(N, n, dtype=dtype)
-    z_lower[:, :3] = -X_BOUND_M
-    A = A.reshape(N, 6 * K, n)
-    b = (-w0).reshape(N, 6 * K)
+    width = max(g.shape[-1] for g in gens)
+    pad = lambda t: torch.nn.functional.pad(t, (0, width - t.shape[-1]))  # noqa: E731
+    stance_index = torch.tensor(w_stance)
+    G = torch.stack([pad(g) for g in gens], 1)[:, stance_index]  # (N,K,6,c)
+    lam_upper = torch.stack([pad(u) for u in uppers], 1)[:, stance_index]  # (N,K,c)
 
     # kinematic rows: axes·(α x + β) within the stance box
     boxes = {st: stance_box(tr, st) for st in set(k_stance)}
@@ -252,12 +333,10 @@ def assemble(tr: Transition, cfg: FeasibilityConfig) -> LPBatch:
         rows.append((a_alpha[..., None, None] * eye).reshape(N, -1, 3))
         lows.append((-cfg.acc_bound_m_s2 - a_beta).reshape(N, -1))
         ups.append((cfg.acc_bound_m_s2 - a_beta).reshape(N, -1))
-    geo = torch.cat(rows, 1)
-    C = torch.zeros(N, geo.shape[1], n, dtype=dtype)
-    C[:, :, :3] = geo
-    # proxsuite wants finite bounds; ±1e20 acts as "none"
-    l = torch.cat(lows, 1).clamp_min(-1e20)
-    u = torch.cat(ups, 1).clamp_max(1e20)
-    return LPBatch(A.contiguous(), b.contiguous(), C.contiguous(), l.contiguous(), u.contiguous(),
-                   z_lower.contiguous(), z_upper.contiguous(),
-                   wrench_blocks=tuple((offsets[k], offsets[k + 1]) for k in range(K)))
+    return LPBlocks(W, w0, G, lam_upper, tuple(gens[st].shape[-1] for st in w_stance),
+                    torch.cat(rows, 1), torch.cat(lows, 1), torch.cat(ups, 1))
+
+
+def assemble(tr: Transition, cfg: FeasibilityConfig) -> LPBatch:
+    """The dense LP of every case (``build_blocks(tr, cfg).dense()``)."""
+    return build_blocks(tr, cfg).dense()

@@ -18,9 +18,11 @@ factorisations, batched in torch).
     round r   columns whose weight came out ≤ 0 are dropped (D = 0 there) and the rest
               solved for again — a cheap active-set heuristic.
 
-A case is certified FEASIBLE as soon as its z passes ``solve.verify`` on the full assembled
-LP — exactly the re-verification a proxsuite answer must pass (z clipped to its bounds,
-equality residual and kinematic/acceleration rows within ``verify_tol``). So a certificate
+It works on the LP's block form (assembly.LPBlocks): the dense matrices are laid out only for
+the cases it does not certify. A case is certified FEASIBLE as soon as its point passes
+``LPBlocks.residual`` — exactly the re-verification a proxsuite answer must pass
+(solve.verify: point clipped to its bounds, equality residual and kinematic/acceleration
+rows within ``verify_tol``). So a certificate
 is a genuine feasible point of the same LP by the same rule. A case not certified after
 ``CERTIFY_ROUNDS`` rounds (or whose factorisation fails, or whose dropped set stops
 changing) is left to proxsuite, which remains the judge of every INFEASIBLE and
@@ -31,46 +33,23 @@ from __future__ import annotations
 
 import torch
 
-from deepgait_warp.feasibility.assembly import LPBatch
-from deepgait_warp.feasibility.solve import verify
+from deepgait_warp.feasibility.assembly import LPBlocks
 
 CERTIFY_ROUNDS = 5
 _REG = 1e-10
 
 
-def _blocks(lp: LPBatch):
-    """W (N,K,6,3), w0 (N,K,6), G (N,K,6,c) zero-padded to the widest block, column index (K,c), mask (K,c)."""
-    N, _, n = lp.A.shape
-    K = len(lp.wrench_blocks)
-    nx = lp.num_x
-    A6 = lp.A.reshape(N, K, 6, n)
-    W = A6[..., :nx]
-    w0 = -lp.b.reshape(N, K, 6)
-    width = max(e - s for s, e in lp.wrench_blocks)
-    cols = torch.zeros(K, width, dtype=torch.long)  # padded slots: column 0, masked by ``valid``
-    valid = torch.zeros(K, width, dtype=torch.bool)
-    G = torch.zeros(N, K, 6, width, dtype=lp.A.dtype)
-    for k, (s, e) in enumerate(lp.wrench_blocks):
-        cols[k, : e - s] = torch.arange(s, e)
-        valid[k, : e - s] = True
-        G[:, k, :, : e - s] = -A6[:, k, :, s:e]
-    return W, w0, G, cols, valid
-
-
-def certify(lp: LPBatch, verify_tol: float, rounds: int = CERTIFY_ROUNDS):
-    """Returns ok (N,) bool and z (N, n) float64 (the clipped certificate; NaN where not ok)."""
-    N, _, n = lp.A.shape
-    dtype = lp.A.dtype
+def certify(blocks: LPBlocks, verify_tol: float, rounds: int = CERTIFY_ROUNDS):
+    """Returns ok (N,) bool and the certified free point x (N,3) (clipped; NaN where not ok)."""
+    N = len(blocks)
+    dtype = blocks.W.dtype
     ok = torch.zeros(N, dtype=torch.bool)
-    z_out = torch.full((N, n), float("nan"), dtype=dtype)
-    if N == 0 or not lp.wrench_blocks:
-        return ok, z_out
-    W, w0, G, cols, valid = _blocks(lp)
-    K, width = cols.shape
-    nx = lp.num_x
-    weight = torch.gather(lp.z_upper, 1, cols.reshape(1, -1).expand(N, -1)).reshape(N, K, width) > 0
-    weight &= valid[None]
-    eye = torch.eye(nx, dtype=dtype)
+    x_out = torch.full((N, 3), float("nan"), dtype=dtype)
+    if N == 0 or not blocks.widths:
+        return ok, x_out
+    W, w0, G = blocks.W, blocks.w0, blocks.G
+    weight = blocks.lam_upper > 0  # (N,K,c): columns that may carry weight
+    eye = torch.eye(3, dtype=dtype)
     eye6 = torch.eye(6, dtype=dtype)
     todo = None  # all cases
     for _ in range(rounds):
@@ -83,20 +62,16 @@ def certify(lp: LPBatch, verify_tol: float, rounds: int = CERTIFY_ROUNDS):
         good = (info == 0).all(1)
         L = torch.where(good[:, None, None, None], L, eye6)
         BWw = torch.cholesky_solve(torch.cat([Wt, w0t[..., None]], -1), L)  # B⁻¹[W, w0]: (M,K,6,4)
-        BW, Bw = BWw[..., :nx], BWw[..., nx:]
+        BW, Bw = BWw[..., :3], BWw[..., 3:]
         WBWw = (Wt.transpose(-1, -2) @ BWw).sum(1)  # (M,3,4)
-        x = torch.linalg.solve_ex(eye + WBWw[..., :nx], -WBWw[..., nx:])[0][..., 0]  # (M,3)
+        x = torch.linalg.solve_ex(eye + WBWw[..., :3], -WBWw[..., 3:])[0][..., 0]  # (M,3)
         r = BW @ x[:, None, :, None] + Bw  # B⁻¹(W x + w0)
-        lam = (Gd.transpose(-1, -2) @ r)[..., 0]  # (M,K,width)
-        M = x.shape[0]
-        z = torch.zeros(M, n, dtype=dtype)
-        z.scatter_(1, cols.reshape(1, -1).expand(M, -1), (lam * valid[None]).reshape(M, -1))
-        z[:, :nx] = x  # after the scatter: padded slots point at column 0
+        lam = (Gd.transpose(-1, -2) @ r)[..., 0]  # (M,K,c)
         idx = torch.arange(N) if todo is None else todo
-        resid, zz = verify(lp, z, todo)
-        passed = (resid <= verify_tol) & good & torch.isfinite(z).all(1)
+        resid, xc, _ = (blocks if todo is None else blocks.select(todo)).residual(x, lam)
+        passed = (resid <= verify_tol) & good & torch.isfinite(x).all(1) & torch.isfinite(lam).flatten(1).all(1)
         ok[idx[passed]] = True
-        z_out[idx[passed]] = zz[passed]
+        x_out[idx[passed]] = xc[passed]
         # next round: drop the columns that came out non-positive; stop where nothing changes
         drop = (lam <= 0) & d
         changed = drop.any(-1).any(-1) & good & ~passed
@@ -104,4 +79,4 @@ def certify(lp: LPBatch, verify_tol: float, rounds: int = CERTIFY_ROUNDS):
         todo = idx[changed]
         if todo.numel() == 0:
             break
-    return ok, z_out
+    return ok, x_out

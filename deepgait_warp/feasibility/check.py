@@ -17,13 +17,15 @@ Cheap structural pre-filters answer INFEASIBLE without an LP:
     ends), so it would say INFEASIBLE too.
 
 Then, with ``certificate_fast_path`` (default), certify.py tries batched minimum-norm
-certificates; a case is FEASIBLE without an LP only if its certificate passes solve.verify
-(the rule a proxsuite answer must pass). The rest goes to proxsuite (solve_batch).
+certificates on the LP's block form; a case is FEASIBLE without an LP only if its
+certificate passes the rule a proxsuite answer must pass (solve.verify). Only the rest is
+laid out as dense matrices and goes to proxsuite (solve_batch).
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 from dataclasses import dataclass, field
 
 import torch
@@ -95,8 +97,9 @@ def _check(prev: SupportPhase, nxt: SupportPhase, mu, cfg: FeasibilityConfig) ->
         raise UserInputError("prev.t_switch / nxt.t_elapsed: negative duration; expected values >= 0 s")
     status = torch.full((N,), INFEASIBLE, dtype=torch.int64)
     point = torch.full((N, 3), float("nan"), dtype=torch.float64)
-    counts = {"total": N, "prefiltered": 0, "certified": 0, "unproven_infeasible": 0}
-    _run(prev, nxt, mu_t, cfg, status, point, counts)
+    counts = {"total": N, "prefiltered": 0, "screened": 0, "certified": 0, "unproven_infeasible": 0}
+    if N:
+        _run(prev, nxt, mu_t, cfg, status, point, counts)
     for code, name in STATUS_NAMES.items():
         counts[name.lower()] = int((status == code).sum())
     feasible = status == FEASIBLE
@@ -118,25 +121,55 @@ def _single_torch_thread():
 
 
 def _run(prev, nxt, mu_t, cfg, status, point, counts) -> None:
-    N = len(prev)
-    if N:
-        tr = assembly.make_transition(prev, nxt, mu_t, cfg)
-        pre = _prefilter(prev, nxt, tr, cfg)
-        counts["prefiltered"] = int(pre.sum())
-        todo = torch.nonzero(~pre).squeeze(-1)
-        if todo.numel():
-            sub = tr if todo.numel() == N else tr.select(todo)
-            lp = assembly.assemble(sub, cfg)
-            if cfg.certificate_fast_path:
-                ok, zc = certify(lp, cfg.verify_tol)
-                counts["certified"] = int(ok.sum())
-                status[todo[ok]] = FEASIBLE
-                point[todo[ok]] = zc[ok, :3] + sub.origin[ok]
-                rest = torch.nonzero(~ok).squeeze(-1)
-                todo, lp, origin = todo[rest], lp.select(rest), sub.origin[rest]
-            else:
-                origin = sub.origin
-            if todo.numel():
-                st, z, counts["unproven_infeasible"] = solve_batch(lp, cfg)
-                status[todo] = torch.from_numpy(st)
-                point[todo] = torch.from_numpy(z[:, :3]) + origin
+    tr = assembly.make_transition(prev, nxt, mu_t, cfg)
+    pre = _prefilter(prev, nxt, tr, cfg)
+    counts["prefiltered"] = int(pre.sum())
+    todo = torch.nonzero(~pre).squeeze(-1)
+    if not todo.numel():
+        return
+    blocks = assembly.build_blocks(tr.select(todo), cfg)
+    if cfg.certificate_fast_path:
+        todo, blocks = _certify_stage(tr, todo, blocks, cfg, status, point, counts)
+    if cfg.mode == "continuous" and cfg.screen_samples_per_phase > 0 and todo.numel():
+        # Every continuous-feasible motion is discrete-feasible (the control points bound the
+        # curve at every instant, the samples included), so a proven discrete INFEASIBLE is
+        # the continuous verdict too, and costs a smaller LP.
+        screen_cfg = dataclasses.replace(cfg, mode="discrete", samples_per_phase=cfg.screen_samples_per_phase)
+        m = todo.numel()
+        screen_status = torch.full((m,), INFEASIBLE, dtype=torch.int64)
+        screen_unproven = torch.zeros(m, dtype=torch.bool)
+        scratch_point = torch.empty(m, 3, dtype=torch.float64)
+        screen_tr = tr.select(todo)  # the curve's data do not depend on the mode
+        screen_todo = torch.arange(m)
+        screen_blocks = assembly.build_blocks(screen_tr, screen_cfg)
+        if cfg.certificate_fast_path:
+            screen_todo, screen_blocks = _certify_stage(screen_tr, screen_todo, screen_blocks, screen_cfg,
+                                                        screen_status, scratch_point, {})
+        _lp_stage(screen_tr, screen_todo, screen_blocks, screen_cfg, screen_status, scratch_point, screen_unproven)
+        proven = (screen_status == INFEASIBLE) & ~screen_unproven
+        counts["screened"] = int(proven.sum())
+        todo, blocks = todo[~proven], blocks.select(torch.nonzero(~proven).squeeze(-1))
+    unproven = torch.zeros(len(prev), dtype=torch.bool)
+    _lp_stage(tr, todo, blocks, cfg, status, point, unproven)
+    counts["unproven_infeasible"] = int(unproven.sum())
+
+
+def _certify_stage(tr, todo, blocks, cfg, status, point, counts):
+    """FEASIBLE by certificate (certify.py) where one re-verifies; returns the cases left
+    (indices into ``tr``) and their blocks."""
+    ok, xc = certify(blocks, cfg.verify_tol)
+    counts["certified"] = int(ok.sum())
+    status[todo[ok]] = FEASIBLE
+    point[todo[ok]] = xc[ok] + tr.origin[todo[ok]]
+    rest = torch.nonzero(~ok).squeeze(-1)
+    return todo[rest], blocks.select(rest)
+
+
+def _lp_stage(tr, todo, blocks, cfg, status, point, unproven) -> None:
+    """proxsuite's verdicts (solve.py) for the cases ``todo`` of ``tr`` (their LPs: ``blocks``);
+    writes status, point (world frame) and the unproven-INFEASIBLE mask there."""
+    if todo.numel():
+        st, z, unproven_mask = solve_batch(blocks.dense(), cfg)
+        status[todo] = torch.from_numpy(st)
+        point[todo] = torch.from_numpy(z[:, :3]) + tr.origin[todo]
+        unproven[todo] = torch.from_numpy(unproven_mask)

@@ -15,6 +15,9 @@ class FeasibilityConfig:
     mode: str = field(default="discrete", metadata=bounds(choices=("discrete", "continuous")))
     # Discrete mode: instants per contact phase, both ends included (the switch is shared).
     samples_per_phase: int = field(default=3, metadata=bounds(2, 20))
+    # Continuous mode: first decide every case in discrete mode at this density; a proven
+    # discrete INFEASIBLE is final (a continuous-feasible motion passes every sample). 0: off.
+    screen_samples_per_phase: int = field(default=3, metadata=bounds(0, 20))
     num_generators: int = field(default=4, metadata=bounds(3, 16))
     mass_kg: float = field(default=ANYMAL_B.total_mass_kg, metadata=bounds(1.0, 500.0))
     # CoM = base origin + R_B · offset (base frame, m); the CoM velocity is taken as v_B.

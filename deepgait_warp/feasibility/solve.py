@@ -31,6 +31,7 @@ Two back-ends (``FeasibilityConfig.backend``), same LP, same verdicts:
 
 from __future__ import annotations
 
+import functools
 import math
 from concurrent.futures import ThreadPoolExecutor
 
@@ -44,8 +45,14 @@ from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE, SOLVER_FAILED
 
 _dense = proxsuite.proxqp.dense
 _OUT = proxsuite.proxqp.QPSolverOutput
-# Below this many cases a thread team costs more than it saves: solve in-line.
-PARALLEL_MIN_BATCH = 32
+# Cases per thread below which another thread costs more than it saves.
+PARALLEL_MIN_BATCH = 16
+
+
+@functools.cache
+def _pool(threads: int) -> ThreadPoolExecutor:
+    """One thread team per size, kept for the process: starting threads per call cost ~3 ms each."""
+    return ThreadPoolExecutor(threads, thread_name_prefix="proxsuite")
 
 
 def _verdict(status_enum) -> int:
@@ -71,13 +78,12 @@ def _solve_box(A, b, C, lo, up, zl, zu, cfg, regularization: float = 0.0):
             out.append((_verdict(res.info.status), res.x, res.y, res.z[:n_in]))
         return out
 
-    threads = min(cfg.num_threads, max(1, N // PARALLEL_MIN_BATCH))
+    threads = min(cfg.num_threads, math.ceil(N / PARALLEL_MIN_BATCH))
     if threads <= 1:
         results = run(range(N))
     else:
         chunks = np.array_split(np.arange(N), threads)
-        with ThreadPoolExecutor(threads) as pool:
-            results = [r for part in pool.map(run, chunks) for r in part]
+        results = [r for part in _pool(threads).map(run, chunks) for r in part]
     status = np.array([r[0] for r in results], dtype=np.int64)
     stack = lambda k, width: np.stack([r[k] for r in results]) if N else np.zeros((0, width))  # noqa: E731
     return status, stack(1, n), stack(2, n_eq), stack(3, n_in)
@@ -121,24 +127,17 @@ def _solve_batchqp(A, b, C, lo, up, zl, zu, cfg):
 
 
 def verify(lp: LPBatch, z: torch.Tensor, index: torch.Tensor | None = None):
-    """The re-verification rule every FEASIBLE answer must pass (proxsuite's or a certificate's).
+    """The re-verification rule for a proxsuite answer: ``LPBlocks.residual``, the rule the
+    certificate fast path (certify.py) applies to its own points.
 
-    z (M, n) for the cases ``index`` of ``lp`` (all when None) is clipped to the box bounds;
-    it passes if the equality residual and the violation of the inequality rows are both
-    within ``tol``. Returns residual (M,) (the larger of the two) and the clipped z. The
-    solver path rejects ``residual > tol``; the certificate path accepts only ``residual <= tol``
-    (so a NaN never certifies).
+    z (M, n) for the cases ``index`` of ``lp`` (all when None) is clipped to the bounds; it
+    passes if the equality residual and the violation of the geometric rows are both within
+    ``tol``. Returns residual (M,) and the clipped z. The solver path rejects ``residual > tol``;
+    the certificate path accepts only ``residual <= tol`` (so a NaN never certifies).
     """
-    pick = (lambda t: t) if index is None else (lambda t: t[index])  # noqa: E731
-    zl, zu = pick(lp.z_lower), pick(lp.z_upper)
-    zz = torch.minimum(torch.maximum(z, zl), zu)
-    eq_res = ((pick(lp.A) @ zz[..., None])[..., 0] - pick(lp.b)).abs().amax(1)
-    if lp.C.shape[1]:
-        cz = (pick(lp.C) @ zz[..., None])[..., 0]
-        in_res = torch.maximum(pick(lp.l) - cz, cz - pick(lp.u)).amax(1)
-    else:
-        in_res = torch.zeros_like(eq_res)
-    return torch.maximum(eq_res, in_res), zz
+    blocks = lp.blocks if index is None else lp.blocks.select(index)
+    resid, x, lam = blocks.residual(*lp.unpack(z))
+    return resid, lp.pack(x, lam)
 
 
 def farkas_margin(lp: LPBatch, y: torch.Tensor, w: torch.Tensor, index: torch.Tensor | None = None) -> torch.Tensor:
@@ -183,8 +182,8 @@ def _unproven(lp: LPBatch, cfg: FeasibilityConfig, status, y, w, rows: np.ndarra
 
 
 def solve_batch(lp: LPBatch, cfg: FeasibilityConfig):
-    """Returns status (N,) int, z (N, n) float64 (NaN rows where not FEASIBLE) and the number of
-    INFEASIBLE verdicts left unproven (see the module doc)."""
+    """Returns status (N,) int, z (N, n) float64 (NaN rows where not FEASIBLE) and a mask (N,)
+    bool of the INFEASIBLE verdicts left unproven (see the module doc)."""
     A, b, C = lp.A.numpy(), lp.b.numpy(), lp.C.numpy()
     lo, up = lp.l.numpy(), lp.u.numpy()
     zl, zu = lp.z_lower.numpy(), lp.z_upper.numpy()
@@ -203,4 +202,6 @@ def solve_batch(lp: LPBatch, cfg: FeasibilityConfig):
         status[unproven] = np.where(status[unproven] == SOLVER_FAILED, INFEASIBLE, status[unproven])
         unproven = _unproven(lp, cfg, status, y, w, unproven)
     z = np.where((status == FEASIBLE)[:, None], z, np.nan)
-    return status, z, int(unproven.size)
+    unproven_mask = np.zeros(status.shape[0], dtype=bool)
+    unproven_mask[unproven] = True
+    return status, z, unproven_mask

@@ -1,0 +1,60 @@
+"""The LP's block form and the two modes: dense layout = block form, the discrete screen of
+continuous mode changes no verdict."""
+
+import torch
+from test_feasibility_physics import CASES
+
+from deepgait_warp.feasibility import FEASIBLE, INFEASIBLE, FeasibilityConfig, assembly, check_transitions
+from deepgait_warp.feasibility.bench import random_crawl_steps
+from deepgait_warp.phases import SupportPhase
+
+
+def _mixed_cases(num: int, seed: int):
+    """Crawl steps at three friction coefficients plus the hand-made cases: some infeasible."""
+    prev, nxt = random_crawl_steps(num, seed=seed)
+    mu = torch.tensor([0.3, 0.5, 0.7], dtype=torch.float64).repeat(num // 3 + 1)[:num]
+    prev = SupportPhase.cat([c[0] for c in CASES.values()] + [prev])
+    nxt = SupportPhase.cat([c[1] for c in CASES.values()] + [nxt])
+    mu = torch.cat([torch.tensor([c[2] for c in CASES.values()], dtype=torch.float64), mu])
+    return prev, nxt, mu
+
+
+def test_dense_layout_is_the_block_form():
+    """For random points z: A z − b and C z of the dense LP equal the block form's rows."""
+    for mode in ("discrete", "continuous"):
+        cfg = FeasibilityConfig(mode=mode)
+        prev, nxt, mu = _mixed_cases(40, seed=3)
+        blocks = assembly.build_blocks(assembly.make_transition(prev, nxt, mu, cfg), cfg)
+        lp = blocks.dense()
+        g = torch.Generator().manual_seed(0)
+        z = torch.randn(len(blocks), lp.A.shape[-1], generator=g, dtype=torch.float64)
+        x, lam = lp.unpack(z)
+        assert torch.equal(lp.pack(x, lam), z)
+        eq_dense = (lp.A @ z[..., None])[..., 0] - lp.b
+        eq_block = (blocks.W @ x[:, None, :, None])[..., 0] + blocks.w0 - (blocks.G @ lam[..., None])[..., 0]
+        assert torch.allclose(eq_dense, eq_block.flatten(1), atol=1e-12)
+        assert torch.allclose((lp.C @ z[..., None])[..., 0], (blocks.rows @ x[..., None])[..., 0], atol=1e-12)
+        # the bounds of z are those the block form clips to
+        _, xc, lc = blocks.residual(x * 100, lam)
+        assert torch.equal(lp.pack(xc, lc), torch.minimum(torch.maximum(lp.pack(x * 100, lam), lp.z_lower),
+                                                          lp.z_upper))
+
+
+def test_every_continuous_feasible_motion_is_discrete_feasible():
+    """The premise of the screen: the control points bound the curve at the samples too."""
+    prev, nxt, mu = _mixed_cases(240, seed=7)
+    cont = check_transitions(prev, nxt, mu, FeasibilityConfig(mode="continuous", screen_samples_per_phase=0))
+    disc = check_transitions(prev, nxt, mu, FeasibilityConfig(mode="discrete"))
+    assert cont.counts["feasible"] > 100 and cont.counts["infeasible"] > 20
+    assert bool((disc.status[cont.feasible] == FEASIBLE).all())
+
+
+def test_the_discrete_screen_changes_no_continuous_verdict():
+    prev, nxt, mu = _mixed_cases(240, seed=11)
+    plain = check_transitions(prev, nxt, mu, FeasibilityConfig(mode="continuous", screen_samples_per_phase=0))
+    screened = check_transitions(prev, nxt, mu, FeasibilityConfig(mode="continuous"))
+    assert screened.counts["screened"] > 10 and plain.counts["screened"] == 0
+    assert screened.status.tolist() == plain.status.tolist()
+    assert FEASIBLE in screened.status.tolist() and INFEASIBLE in screened.status.tolist()
+    # a screened verdict is a proven one: no more unproven claims than without the screen
+    assert screened.counts["unproven_infeasible"] <= plain.counts["unproven_infeasible"]
