@@ -1,15 +1,19 @@
 """The dependency set: pyproject's ranges, requirements-lock.txt and what is installed agree,
-and the package declares exactly the third-party packages its code uses."""
+and the package declares exactly the third-party packages its code uses. The optional
+`reference` extra (hpp-bezier-com-traj) has its own lock, requirements-reference-lock.txt, and
+may be imported only by feasibility/reference.py."""
 
 from __future__ import annotations
 
 import ast
 import importlib.metadata as metadata
+import os
 import subprocess
 import sys
 import tomllib
 from pathlib import Path
 
+import pytest
 from packaging.markers import default_environment
 from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
@@ -17,6 +21,11 @@ from packaging.version import Version
 
 ROOT = Path(__file__).resolve().parents[1]
 LOCK = ROOT / "requirements-lock.txt"
+REFERENCE_LOCK = ROOT / "requirements-reference-lock.txt"
+# The reference extra's Python modules (hpp-bezier-com-traj and what it imports), and the one
+# module allowed to import them (in a child process, see its doc).
+REFERENCE_MODULES = {"hpp_bezier_com_traj", "hpp_centroidal_dynamics", "ndcurves"}
+REFERENCE_IMPORTER = "feasibility/reference.py"
 
 # Runtime dependencies that no module imports by name: the code reaches them through another package.
 USED_THROUGH_ANOTHER_PACKAGE = {
@@ -28,16 +37,16 @@ USED_THROUGH_ANOTHER_PACKAGE = {
 CUDA_TORCH_ONLY_PREFIXES = ("nvidia-", "triton", "cuda-")
 
 
-def _lock_pins() -> dict[str, Version]:
+def _lock_pins(lock: Path = LOCK) -> dict[str, Version]:
     pins: dict[str, Version] = {}
-    for line in LOCK.read_text().splitlines():
+    for line in lock.read_text().splitlines():
         line = line.strip()
         if not line or line.startswith("#"):
             continue
         name, sep, version = line.partition("==")
-        assert sep and ";" not in line, f"requirements-lock.txt: {line!r} is not an exact pin NAME==VERSION"
+        assert sep and ";" not in line, f"{lock.name}: {line!r} is not an exact pin NAME==VERSION"
         key = canonicalize_name(name)
-        assert key not in pins, f"requirements-lock.txt pins {name} twice"
+        assert key not in pins, f"{lock.name} pins {name} twice"
         pins[key] = Version(version)
     return pins
 
@@ -46,6 +55,28 @@ def _declared() -> tuple[list[Requirement], list[Requirement]]:
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     return ([Requirement(r) for r in project["dependencies"]],
             [Requirement(r) for r in project["optional-dependencies"]["test"]])
+
+
+def _declared_reference() -> list[Requirement]:
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    return [Requirement(r) for r in project["optional-dependencies"]["reference"]]
+
+
+def _reference_installed() -> bool:
+    try:
+        metadata.version("hpp-bezier-com-traj")
+    except metadata.PackageNotFoundError:
+        return False
+    return True
+
+
+def _skip_without_reference() -> None:
+    if _reference_installed():
+        return
+    reason = "the reference extra is not installed (pip install -c requirements-lock.txt -c requirements-reference-lock.txt -e \".[reference]\")"
+    if os.environ.get("DEEPGAIT_REQUIRE_REFERENCE") == "1":
+        pytest.fail(f"DEEPGAIT_REQUIRE_REFERENCE=1 but {reason}")
+    pytest.skip(reason)
 
 
 def test_every_declared_dependency_is_locked_inside_its_range():
@@ -57,6 +88,53 @@ def test_every_declared_dependency_is_locked_inside_its_range():
         assert req.specifier.contains(pin, prereleases=True), (
             f"requirements-lock.txt pins {req.name}=={pin}, outside pyproject's {req}: run scripts/update_lock.sh")
     assert "deepgait-warp" not in pins, "the lock must not pin the project itself"
+
+
+def test_the_reference_lock_pins_the_extra_inside_its_range_and_apart_from_the_main_lock():
+    pins, main = _lock_pins(REFERENCE_LOCK), _lock_pins()
+    for req in _declared_reference():
+        pin = pins.get(canonicalize_name(req.name))
+        assert pin is not None, f"{req.name} is in the reference extra but not pinned in {REFERENCE_LOCK.name}"
+        assert req.specifier.contains(pin, prereleases=True), (
+            f"{REFERENCE_LOCK.name} pins {req.name}=={pin}, outside pyproject's {req}: run scripts/update_lock.sh")
+    both = sorted(set(pins) & set(main))
+    assert not both, f"pinned in both locks (the reference lock holds only the extra's additions): {both}"
+    assert "deepgait-warp" not in pins, "the lock must not pin the project itself"
+
+
+def test_the_installed_reference_is_the_locked_one_and_its_tree_is_covered():
+    """With the reference installed (CI's slow stage): its versions are the lock's, nothing in its tree floats."""
+    _skip_without_reference()
+    pins, main = _lock_pins(REFERENCE_LOCK), _lock_pins()
+    wrong = []
+    for name, pin in pins.items():
+        try:
+            installed = Version(metadata.version(name))
+        except metadata.PackageNotFoundError:
+            wrong.append(f"{name}: not installed (lock: {pin})")
+            continue
+        if installed != pin:
+            wrong.append(f"{name}: {installed} installed, lock: {pin}")
+    assert not wrong, f"installed packages differ from {REFERENCE_LOCK.name}:\n  " + "\n  ".join(wrong)
+    env = default_environment()
+    todo, seen, unpinned = [("deepgait-warp", {"reference"})], set(), []
+    while todo:
+        name, extras = todo.pop()
+        for text in metadata.requires(name) or []:
+            req = Requirement(text)
+            if req.marker is not None and not any(req.marker.evaluate({**env, "extra": e}) for e in extras | {""}):
+                continue
+            key = canonicalize_name(req.name)
+            if key in seen:
+                continue
+            seen.add(key)
+            if key.startswith(CUDA_TORCH_ONLY_PREFIXES):
+                continue
+            if key not in pins and key not in main:
+                unpinned.append(f"{req.name} (required by {name})")
+            todo.append((key, set(req.extras)))
+    assert not unpinned, "not pinned in either lock: " + ", ".join(sorted(unpinned))
+    assert canonicalize_name("hpp-bezier-com-traj") in seen
 
 
 def test_installed_versions_are_the_locked_ones():
@@ -117,7 +195,7 @@ def _third_party_imports(folder: Path) -> dict[str, set[str]]:
                 top = name.split(".")[0]
                 if top not in sys.stdlib_module_names and top not in ("deepgait_warp", "__future__", "toy_env") \
                         and not top.startswith("test_"):
-                    found.setdefault(top, set()).add(path.name)
+                    found.setdefault(top, set()).add(path.relative_to(folder).as_posix())
     return found
 
 
@@ -137,10 +215,14 @@ def _distributions_providing(module: str) -> set[str]:
     return {canonicalize_name(d) for d in dists}
 
 
-def _undeclared_and_used(folder: Path, declared: set[str]) -> tuple[dict[str, list[str]], set[str]]:
-    """Imported modules that no declared distribution provides, and the declared distributions used."""
+def _undeclared_and_used(folder: Path, declared: set[str], skip: set[str] = frozenset(),
+                         ) -> tuple[dict[str, list[str]], set[str]]:
+    """Imported modules that no declared distribution provides, and the declared distributions used
+    (modules in ``skip`` are checked elsewhere: the reference extra's)."""
     undeclared, used = {}, set()
     for module, files in _third_party_imports(folder).items():
+        if module in skip:
+            continue
         providers = _distributions_providing(module)
         assert providers, f"{module} (imported by {sorted(files)}) belongs to no installed package"
         if providers & declared:
@@ -150,10 +232,29 @@ def _undeclared_and_used(folder: Path, declared: set[str]) -> tuple[dict[str, li
     return undeclared, used
 
 
+def _reference_imports(folder: Path) -> dict[str, set[str]]:
+    """The reference extra's modules imported under ``folder`` -> the files importing them."""
+    return {m: f for m, f in _third_party_imports(folder).items() if m in REFERENCE_MODULES}
+
+
+def test_only_reference_py_imports_the_reference_and_it_is_declared_in_the_extra():
+    found = _reference_imports(ROOT / "deepgait_warp")
+    assert found, f"{REFERENCE_IMPORTER} imports none of {sorted(REFERENCE_MODULES)}: update REFERENCE_MODULES"
+    elsewhere = {m: sorted(f - {REFERENCE_IMPORTER}) for m, f in found.items() if f - {REFERENCE_IMPORTER}}
+    assert not elsewhere, f"only {REFERENCE_IMPORTER} may import the reference library (an optional extra): {elsewhere}"
+    assert not _reference_imports(ROOT / "tests"), "tests reach the reference through feasibility/reference.py"
+    assert [canonicalize_name(r.name) for r in _declared_reference()] == ["hpp-bezier-com-traj"]
+    if _reference_installed():  # then its modules must come from the extra's tree (its lock)
+        reference_tree = set(_lock_pins(REFERENCE_LOCK))
+        for module in found:
+            providers = _distributions_providing(module)
+            assert providers and providers <= reference_tree, f"{module} is provided by {providers}, not the extra"
+
+
 def test_the_package_declares_what_it_imports_and_imports_what_it_declares():
     runtime, test = _declared()
     declared = {canonicalize_name(r.name) for r in runtime}
-    undeclared, used = _undeclared_and_used(ROOT / "deepgait_warp", declared)
+    undeclared, used = _undeclared_and_used(ROOT / "deepgait_warp", declared, skip=REFERENCE_MODULES)
     assert not undeclared, f"imported but not declared in pyproject's dependencies: {undeclared}"
     unused = declared - used - set(USED_THROUGH_ANOTHER_PACKAGE)
     assert not unused, f"declared in pyproject's dependencies but used by no module: {sorted(unused)}"

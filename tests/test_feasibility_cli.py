@@ -84,3 +84,14 @@ def test_bench_runs(capsys):
     assert main(["bench", "feasibility", "--num", "40", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["batched_checks_per_s"] > 0 and out["sequential_checks_per_s"] > 0 and out["ratio"] > 0
+    if "reference_checks_per_s" in out:  # the reference extra is installed: timed on the same cases
+        assert out["num_reference"] == 40 and out["reference_checks_per_s"] > 0
+        assert 0.0 <= out["reference_agreement"] <= 1.0
+    else:  # not installed: one line saying so, not an error
+        assert "not installed" in out["reference"] and "\n" not in out["reference"]
+
+
+def test_bench_table_names_the_reference(capsys):
+    assert main(["bench", "feasibility", "--num", "20"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert sum("reference" in line for line in lines) == 1

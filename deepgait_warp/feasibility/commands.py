@@ -117,11 +117,17 @@ def _bench(args) -> int:
             line += (f"; plain LP path batched {out['lp_only_batched_checks_per_s']:.0f} checks/s, "
                      f"same verdicts on {100 * out['lp_only_verdict_agreement']:.1f} % of cases")
         print(line)
+        if "reference_checks_per_s" in out:
+            print(f"reference {out['reference']}: {out['reference_checks_per_s']:.0f} checks/s one by one on "
+                  f"{out['num_reference']}, same verdicts on {100 * out['reference_agreement']:.1f} % of them")
+        else:
+            print(f"reference: not run ({out['reference']})")
     return 0
 
 
 def register_bench(bench_subparsers) -> None:
-    b = bench_subparsers.add_parser("feasibility", help="feasibility checks/s, batched vs one by one")
+    b = bench_subparsers.add_parser("feasibility", help="feasibility checks/s, batched vs one by one "
+                                                        "(and hpp-bezier-com-traj when installed)")
     b.add_argument("--num", type=int, default=2000, help="cases in the batched run (default 2000)")
     b.add_argument("--json", action="store_true")
     b.set_defaults(func=_bench)

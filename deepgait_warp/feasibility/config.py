@@ -31,9 +31,10 @@ class FeasibilityConfig:
     # proxsuite's primal proximal parameter ρ. Its own default, 1e-6, lets a few weakly
     # infeasible LPs run for seconds (docs/feasibility.md, "On planner transitions ...").
     rho: float = field(default=1e-5, metadata=bounds(1e-12, 1.0))
-    # Solver: absolute tolerance in scaled units (body weights), iteration cap, threads.
+    # Solver: absolute tolerance in scaled units (body weights), threads, and the cap on outer
+    # iterations: past 50 the weakly infeasible LPs of noisy proposals only burn time (docs).
     eps_abs: float = field(default=1e-6, metadata=bounds(1e-12, 1e-2))
-    max_iter: int = field(default=200, metadata=bounds(1, 100000))
+    max_iter: int = field(default=50, metadata=bounds(1, 100000))
     num_threads: int = field(default=2, metadata=bounds(1, 64))
     # "box": solve_no_gil with native box bounds on a thread pool (faster here);
     # "batchqp": BatchQP + solve_in_parallel, bounds as rows (see solve.py).
