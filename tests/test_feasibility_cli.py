@@ -95,3 +95,18 @@ def test_bench_table_names_the_reference(capsys):
     assert main(["bench", "feasibility", "--num", "20"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert sum("reference" in line for line in lines) == 1
+
+
+def test_bench_times_the_mode_it_is_given(capsys):
+    assert main(["bench", "feasibility", "--num", "24", "--mode", "continuous", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["mode"] == "continuous" and out["batched_repeats"] >= 3
+    low, high = out["batched_checks_per_s_range"]
+    assert low <= out["batched_checks_per_s"] <= high
+    assert out["counts"]["total"] == 24
+
+
+def test_bench_refuses_an_unknown_mode(capsys):
+    assert main(["bench", "feasibility", "--mode", "sampled"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--mode: invalid choice: 'sampled'" in err[0] and "'continuous'" in err[0]

@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import math
+import statistics
 import time
 
 import torch
@@ -27,6 +28,8 @@ from deepgait_warp.phases import SupportPhase
 from deepgait_warp.robot.kinematics import nominal_stance_height_m
 from deepgait_warp.robot.reach import ReachLimits, default_stance_feet_base_m, hfe_positions_base_m
 
+# Timed batched calls; the median is reported (one call varies by ±10 % on a shared machine).
+BATCHED_REPEATS = 5
 # Cases the reference runs on in the benchmark (one computeCOMTraj call each).
 REFERENCE_BENCH_CASES = 500
 # Friction coefficients of the cross-check's cases.
@@ -190,13 +193,17 @@ def dynamics_decided_steps(num: int, seed: int = 0, config: FeasibilityConfig | 
 
 def run_benchmark(num: int = 2000, num_sequential: int | None = None, config: FeasibilityConfig | None = None,
                   seed: int = 0) -> dict:
-    """Checks/s batched (one call on ``num`` cases) and one by one; returns a dict of figures."""
+    """Checks/s batched (one call on ``num`` cases, the median of BATCHED_REPEATS timed calls after
+    a warm-up call) and one by one; returns a dict of figures."""
     cfg = config or FeasibilityConfig()
     prev, nxt = random_crawl_steps(num, seed)
-    check_transitions(prev.select(slice(0, 8)), nxt.select(slice(0, 8)), 0.7, cfg)  # warm-up
-    t0 = time.perf_counter()
-    res = check_transitions(prev, nxt, 0.7, cfg)
-    batched_s = time.perf_counter() - t0
+    res = check_transitions(prev, nxt, 0.7, cfg)  # warm-up: first-touch allocations, thread start
+    batched_times_s = []
+    for _ in range(BATCHED_REPEATS):
+        t0 = time.perf_counter()
+        res = check_transitions(prev, nxt, 0.7, cfg)
+        batched_times_s.append(time.perf_counter() - t0)
+    batched_s = statistics.median(batched_times_s)
     n_seq = min(num, num_sequential or max(100, num // 10))
     t0 = time.perf_counter()
     seq_status = []
@@ -216,7 +223,9 @@ def run_benchmark(num: int = 2000, num_sequential: int | None = None, config: Fe
     extra.update(_reference_figures(prev, nxt, res.status, cfg))
     return {
         "num_batched": num, "num_sequential": n_seq, "mode": cfg.mode, "threads": cfg.num_threads,
-        "batched_checks_per_s": batched_rate, "sequential_checks_per_s": seq_rate,
+        "batched_checks_per_s": batched_rate, "batched_repeats": BATCHED_REPEATS,
+        "batched_checks_per_s_range": [num / max(batched_times_s), num / min(batched_times_s)],
+        "sequential_checks_per_s": seq_rate,
         "ratio": batched_rate / seq_rate, "counts": res.counts, "sequential_agreement": agree / n_seq, **extra,
     }
 

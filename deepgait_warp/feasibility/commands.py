@@ -13,6 +13,7 @@ from pathlib import Path
 import torch
 
 from deepgait_warp.errors import UserInputError
+from deepgait_warp.feasibility.config import FeasibilityConfig
 from deepgait_warp.phases import SupportPhase, parse_phase_dict
 
 CASE_FIELDS = ("from", "to", "mu")
@@ -104,12 +105,14 @@ def _bench(args) -> int:
 
     if args.num < 1:
         raise UserInputError(f"--num: {args.num} is out of range; expected a value >= 1")
-    out = run_benchmark(args.num)
+    out = run_benchmark(args.num, config=FeasibilityConfig(mode=args.mode))
     if args.json:
         print(json.dumps(out))
     else:
         print(f"feasibility ({out['mode']}, {out['threads']} threads): "
-              f"batched {out['batched_checks_per_s']:.0f} checks/s on {out['num_batched']}, "
+              f"batched {out['batched_checks_per_s']:.0f} checks/s on {out['num_batched']} (median of "
+              f"{out['batched_repeats']}, range {out['batched_checks_per_s_range'][0]:.0f}-"
+              f"{out['batched_checks_per_s_range'][1]:.0f}), "
               f"one by one {out['sequential_checks_per_s']:.0f} checks/s on {out['num_sequential']}, "
               f"ratio {out['ratio']:.2f}; verdicts {out['counts']}")
         line = f"certificate fast path: {100 * out['certified_share']:.1f} % of cases certified without an LP"
@@ -129,5 +132,7 @@ def register_bench(bench_subparsers) -> None:
     b = bench_subparsers.add_parser("feasibility", help="feasibility checks/s, batched vs one by one "
                                                         "(and hpp-bezier-com-traj when installed)")
     b.add_argument("--num", type=int, default=2000, help="cases in the batched run (default 2000)")
+    b.add_argument("--mode", choices=("discrete", "continuous"), default=FeasibilityConfig().mode,
+                   help="LP mode (default: the FeasibilityConfig default)")
     b.add_argument("--json", action="store_true")
     b.set_defaults(func=_bench)
