@@ -160,11 +160,65 @@ def test_planner_imports_no_simulator():
     assert out == ""
 
 
-def test_neutral_base_is_balanced_and_reachable():
-    from deepgait_warp.planner.static_check import static_check
+@pytest.mark.parametrize("stance", ["hfe", "default"])
+def test_neutral_base_is_balanced_and_reachable(stance):
+    """From 4 feet, stay or lift any one foot with zero offsets: the neutral base passes the static
+    check. From the wide default stance a lift can need a CoM shift beyond the LP's (inscribed,
+    conservative) CoM box: rare, and then the reach rows refuse it, never the balance."""
+    from deepgait_warp.planner import static_check as sc
 
-    env = make(n=64)
-    for ci in range(5):                     # from 4 feet: stay, or lift any one foot, zero offsets
-        a = encode_example(env.cfg.action, ci, n=64)
+    n = 256
+    env = make(n=n, episode={"start_stance": stance})
+    failures = 0
+    for ci in range(5):
+        a = encode_example(env.cfg.action, ci, n=n)
         prop, _ = decode_actions(a, env.phase, env.view.height_at, env.cfg.action)
-        assert (static_check(env.phase, prop) == 0).all()
+        bad = sc.static_check(env.phase, prop) != FEASIBLE
+        failures += int(bad.sum())
+        assert bool(sc._inside_support(prop.position[bad, :2], prop.feet[bad, :, :2], prop.contacts[bad]).all())
+        assert not bool(sc._reach_ok(prop, prop.contacts)[bad].any())
+    assert failures == 0 if stance == "hfe" else failures <= 0.01 * 5 * n
+
+
+def _start_feet_local_xy(env: PlannerEnv) -> torch.Tensor:
+    """(N,4,2) start feet relative to the base, in the base's heading frame (m)."""
+    from deepgait_warp.planner.state import yaw_rotate
+
+    rel = env.phase.feet[..., :2] - env.phase.position[:, None, :2]
+    return yaw_rotate(rel, -env.phase.yaw)
+
+
+@pytest.mark.parametrize("stance", ["default", "hfe"])
+def test_starts_stand_around_the_configured_stance(stance):
+    from deepgait_warp.robot.reach import start_stance_feet_xy
+
+    env = make(64, episode={"start_stance": stance})
+    local = _start_feet_local_xy(env)
+    nominal = start_stance_feet_xy(stance).float()
+    # ± foot_box_m / 2 = 5 cm per axis, plus what the base's roll and pitch (≤ 0.1 rad) shift
+    assert (local - nominal).abs().amax() < 0.05 + 0.06
+    assert (local - nominal).mean(0).abs().amax() < 0.02
+    # the two stances are told apart: the default stance is 9 cm wider
+    width = local[..., 1].abs().mean()
+    assert (width > 0.22) if stance == "default" else (width < 0.18)
+
+
+def test_a_policy_is_evaluated_from_the_start_stance_it_was_trained_on():
+    from deepgait_warp.planner.evaluate import env_config_for
+    from deepgait_warp.planner.policy import load_planner_policy, resolve_policy
+
+    for terrain in ("flat_world", "temple_ascent"):
+        meta = load_planner_policy(resolve_policy(None, terrain)).meta
+        assert meta["env_config"]["episode"]["start_stance"] == "hfe"
+        # on another terrain too, whatever that terrain's default config says
+        meta["env_config"]["episode"]["start_stance"] = "default"
+        assert env_config_for(meta, "random_stairs", 4, 0).episode.start_stance == "default"
+        meta["env_config"]["episode"]["start_stance"] = "hfe"
+        assert env_config_for(meta, "random_stairs", 4, 0).episode.start_stance == "hfe"
+
+
+def test_an_unknown_start_stance_is_named():
+    from deepgait_warp.errors import UserInputError
+
+    with pytest.raises(UserInputError, match="start_stance.*'wide'.*default.*hfe"):
+        default_config(episode={"start_stance": "wide"})

@@ -29,15 +29,9 @@ from typing import Callable
 
 import torch
 
-from deepgait_warp.robot.reach import hfe_positions_base_m
 from deepgait_warp.planner.config import ActionConfig
 from deepgait_warp.planner.state import PhaseBatch, wrap_angle, yaw_rotate
 from deepgait_warp.planner.support import inside_support, reach_box
-
-# Nominal footholds under the shoulders (the HFE joints), base frame xy (m), (+-0.3405, +-0.157):
-# the stance the shipped planner policies were trained with. Their actions are decoded relative
-# to it, so moving it to the robot's default stance comes together with retraining them.
-NOMINAL_FEET_XY = hfe_positions_base_m()[:, :2].float()
 
 # Rows: 4 feet, swing LF, swing RF, swing LH, swing RH, (trot: swing LF+RH, swing RF+LH).
 CONTACT_TABLE = torch.tensor(

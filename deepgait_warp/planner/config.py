@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 from deepgait_warp.config import bounds
 from deepgait_warp.errors import UserInputError
+from deepgait_warp.robot.reach import STANCE_NAMES
 
 
 def _check_range(where: str, name: str, rng: tuple[float, float]) -> None:
@@ -82,6 +83,12 @@ class EpisodeConfig:
     goal_distance_range_m: tuple[float, float] = field(default=(1.0, 2.0), metadata=bounds(0.0, 100.0))
     attitude_bounds_rad: tuple[float, float, float] = field(default=(0.1, 0.1, math.pi / 4), metadata=bounds(0.0, math.pi))
     foot_box_m: float = field(default=0.1, metadata=bounds(0.0, 0.5))
+    # Stance the start feet are drawn around (± foot_box_m / 2), base frame: "hfe", the points
+    # under the HFE joints, on which the shipped planners were trained; "default", the robot's
+    # default stance (robot/kinematics.py), 9 cm wider and 11 cm longer, the controller's. The
+    # default stays "hfe" while the LP's CoM box ignores the base's pitch: on stairs it refuses
+    # half of the default-stance starts (docs/planner.md).
+    start_stance: str = field(default="hfe", metadata=bounds(choices=STANCE_NAMES))
     nominal_base_height_m: float = field(default=0.47, metadata=bounds(0.2, 0.8))
     # A foot whose ground lies this far below the base's ground is over a gap.
     gap_depth_m: float = field(default=0.2, metadata=bounds(0.01, 5.0))

@@ -20,10 +20,10 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from deepgait_warp.planner.actions import NOMINAL_FEET_XY
 from deepgait_warp.planner.config import ActionConfig, EpisodeConfig
 from deepgait_warp.planner.state import PhaseBatch, rotation_from_euler
 from deepgait_warp.planner.support import reach_box
+from deepgait_warp.robot.reach import start_stance_feet_xy
 from deepgait_warp.transition_status import FEASIBLE
 
 MAX_ROUNDS = 50
@@ -92,7 +92,8 @@ class EpisodeSampler:
         half = cfg.foot_box_m / 2
         h = cfg.nominal_base_height_m
         off = self._uniform((n, 4, 2), -half, half)
-        local = torch.cat([NOMINAL_FEET_XY.unsqueeze(0) + off, torch.full((n, 4, 1), -h)], -1)
+        stance_xy = start_stance_feet_xy(cfg.start_stance).float()
+        local = torch.cat([stance_xy.unsqueeze(0) + off, torch.full((n, 4, 1), -h)], -1)
         xy = start[:, None, :2] + torch.einsum("nij,nkj->nki", rot, local)[..., :2]
         z = self.view.height_at(xy.reshape(-1, 2)).view(n, 4).cpu()
         ring = self.view.height_at((xy[:, :, None, :] + _RING).reshape(-1, 2)).view(n, 4, 8).cpu()

@@ -32,6 +32,9 @@ def env_config_for(meta: dict | None, terrain: str, num_envs: int, seed: int, **
         data["episode"] = trained["episode"]
     if trained.get("terrain") == terrain and "terrain_seed" in trained:
         data["terrain_seed"] = trained["terrain_seed"]
+    if "start_stance" in trained.get("episode", {}):
+        # the stance its observations saw at the start of every episode, on any terrain
+        data["episode"] = dict(data["episode"], start_stance=trained["episode"]["start_stance"])
     data.update(num_envs=num_envs, seed=seed, **overrides)
     # The ESR is measured on the paper's start distribution, whatever curriculum trained the policy.
     data["episode"] = dict(data["episode"], focus_regions="", focus_share=0.0)

@@ -83,6 +83,19 @@ def default_stance_feet_base_m() -> torch.Tensor:
     return feet
 
 
+STANCE_NAMES = ("default", "hfe")
+
+
+def start_stance_feet_xy(name: str) -> torch.Tensor:
+    """(4,2) base-frame foot xy (m, float64) of a named stance: "default" (the robot's default
+    stance) or "hfe" (under the HFE joints)."""
+    if name == "default":
+        return default_stance_feet_base_m()[:, :2]
+    if name == "hfe":
+        return hfe_positions_base_m()[:, :2]
+    raise ValueError(f"stance {name!r}: expected one of {', '.join(STANCE_NAMES)}")
+
+
 @dataclass(frozen=True)
 class WorkspaceSampling:
     """Joint ranges of a walking leg, sampled to find its workspace (rad)."""
