@@ -79,6 +79,25 @@ def _skip_without_reference() -> None:
     pytest.skip(reason)
 
 
+def _requirement_tree(extra: str) -> dict[str, str]:
+    """Every distribution installed deepgait-warp[extra] requires, directly or not (canonical
+    name -> the distribution that requires it), CUDA-only torch requirements left out."""
+    env = default_environment()
+    todo, seen = [("deepgait-warp", {extra})], {}
+    while todo:
+        name, extras = todo.pop()
+        for text in metadata.requires(name) or []:
+            req = Requirement(text)
+            if req.marker is not None and not any(req.marker.evaluate({**env, "extra": e}) for e in extras | {""}):
+                continue
+            key = canonicalize_name(req.name)
+            if key in seen or key.startswith(CUDA_TORCH_ONLY_PREFIXES):
+                continue
+            seen[key] = name
+            todo.append((key, set(req.extras)))
+    return seen
+
+
 def test_every_declared_dependency_is_locked_inside_its_range():
     pins = _lock_pins()
     runtime, test = _declared()
@@ -116,25 +135,10 @@ def test_the_installed_reference_is_the_locked_one_and_its_tree_is_covered():
         if installed != pin:
             wrong.append(f"{name}: {installed} installed, lock: {pin}")
     assert not wrong, f"installed packages differ from {REFERENCE_LOCK.name}:\n  " + "\n  ".join(wrong)
-    env = default_environment()
-    todo, seen, unpinned = [("deepgait-warp", {"reference"})], set(), []
-    while todo:
-        name, extras = todo.pop()
-        for text in metadata.requires(name) or []:
-            req = Requirement(text)
-            if req.marker is not None and not any(req.marker.evaluate({**env, "extra": e}) for e in extras | {""}):
-                continue
-            key = canonicalize_name(req.name)
-            if key in seen:
-                continue
-            seen.add(key)
-            if key.startswith(CUDA_TORCH_ONLY_PREFIXES):
-                continue
-            if key not in pins and key not in main:
-                unpinned.append(f"{req.name} (required by {name})")
-            todo.append((key, set(req.extras)))
+    tree = _requirement_tree("reference")
+    unpinned = [f"{name} (required by {by})" for name, by in tree.items() if name not in pins and name not in main]
     assert not unpinned, "not pinned in either lock: " + ", ".join(sorted(unpinned))
-    assert canonicalize_name("hpp-bezier-com-traj") in seen
+    assert canonicalize_name("hpp-bezier-com-traj") in tree
 
 
 def test_installed_versions_are_the_locked_ones():
@@ -154,25 +158,10 @@ def test_installed_versions_are_the_locked_ones():
 def test_the_lock_covers_everything_the_package_pulls_in():
     """Walk the installed requirement tree of deepgait-warp[test]: nothing in it floats."""
     pins = _lock_pins()
-    env = default_environment()
-    todo, seen, unpinned = [("deepgait-warp", {"test"})], set(), []
-    while todo:
-        name, extras = todo.pop()
-        for text in metadata.requires(name) or []:
-            req = Requirement(text)
-            if req.marker is not None and not any(req.marker.evaluate({**env, "extra": e}) for e in extras | {""}):
-                continue
-            key = canonicalize_name(req.name)
-            if key in seen:
-                continue
-            seen.add(key)
-            if key.startswith(CUDA_TORCH_ONLY_PREFIXES):
-                continue
-            if key not in pins:
-                unpinned.append(f"{req.name} (required by {name})")
-            todo.append((key, set(req.extras)))
+    tree = _requirement_tree("test")
+    unpinned = [f"{name} (required by {by})" for name, by in tree.items() if name not in pins]
     assert not unpinned, "not pinned in requirements-lock.txt: " + ", ".join(sorted(unpinned))
-    assert len(seen) >= 40  # the walk reached the transitive dependencies, not only the direct ones
+    assert len(tree) >= 40  # the walk reached the transitive dependencies, not only the direct ones
 
 
 def test_pip_finds_no_broken_requirement():
