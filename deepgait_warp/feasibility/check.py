@@ -131,27 +131,30 @@ def _run(prev, nxt, mu_t, cfg, status, point, counts) -> None:
     if cfg.certificate_fast_path:
         todo, blocks = _certify_stage(tr, todo, blocks, cfg, status, point, counts)
     if cfg.mode == "continuous" and cfg.screen_samples_per_phase > 0 and todo.numel():
-        # Every continuous-feasible motion is discrete-feasible (the control points bound the
-        # curve at every instant, the samples included), so a proven discrete INFEASIBLE is
-        # the continuous verdict too, and costs a smaller LP.
-        screen_cfg = dataclasses.replace(cfg, mode="discrete", samples_per_phase=cfg.screen_samples_per_phase)
-        m = todo.numel()
-        screen_status = torch.full((m,), INFEASIBLE, dtype=torch.int64)
-        screen_unproven = torch.zeros(m, dtype=torch.bool)
-        scratch_point = torch.empty(m, 3, dtype=torch.float64)
-        screen_tr = tr.select(todo)  # the curve's data do not depend on the mode
-        screen_todo = torch.arange(m)
-        screen_blocks = assembly.build_blocks(screen_tr, screen_cfg)
-        if cfg.certificate_fast_path:
-            screen_todo, screen_blocks = _certify_stage(screen_tr, screen_todo, screen_blocks, screen_cfg,
-                                                        screen_status, scratch_point, {})
-        _lp_stage(screen_tr, screen_todo, screen_blocks, screen_cfg, screen_status, scratch_point, screen_unproven)
-        proven = (screen_status == INFEASIBLE) & ~screen_unproven
+        proven = _proven_infeasible_in_discrete(tr.select(todo), cfg)
         counts["screened"] = int(proven.sum())
-        todo, blocks = todo[~proven], blocks.select(torch.nonzero(~proven).squeeze(-1))
+        keep = torch.nonzero(~proven).squeeze(-1)
+        todo, blocks = todo[keep], blocks.select(keep)
     unproven = torch.zeros(len(prev), dtype=torch.bool)
     _lp_stage(tr, todo, blocks, cfg, status, point, unproven)
     counts["unproven_infeasible"] = int(unproven.sum())
+
+
+def _proven_infeasible_in_discrete(tr: assembly.Transition, cfg: FeasibilityConfig) -> torch.Tensor:
+    """(M,) bool: the cases of ``tr`` that the discrete LP at ``screen_samples_per_phase`` proves
+    INFEASIBLE. Every continuous-feasible motion is discrete-feasible (the control points bound
+    the curve at every instant, the samples included), so these verdicts are continuous mode's
+    too, from a smaller LP. The curve's data (``tr``) do not depend on the mode."""
+    screen_cfg = dataclasses.replace(cfg, mode="discrete", samples_per_phase=cfg.screen_samples_per_phase)
+    m = len(tr.mu)
+    status = torch.full((m,), INFEASIBLE, dtype=torch.int64)
+    unproven = torch.zeros(m, dtype=torch.bool)
+    point = torch.empty(m, 3, dtype=torch.float64)
+    todo, blocks = torch.arange(m), assembly.build_blocks(tr, screen_cfg)
+    if cfg.certificate_fast_path:
+        todo, blocks = _certify_stage(tr, todo, blocks, screen_cfg, status, point, {})
+    _lp_stage(tr, todo, blocks, screen_cfg, status, point, unproven)
+    return (status == INFEASIBLE) & ~unproven
 
 
 def _certify_stage(tr, todo, blocks, cfg, status, point, counts):
