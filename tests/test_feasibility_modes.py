@@ -58,3 +58,32 @@ def test_the_discrete_screen_changes_no_continuous_verdict():
     assert FEASIBLE in screened.status.tolist() and INFEASIBLE in screened.status.tolist()
     # a screened verdict is a proven one: no more unproven claims than without the screen
     assert screened.counts["unproven_infeasible"] <= plain.counts["unproven_infeasible"]
+
+
+def test_kinematics_empty_is_exactly_the_kinematic_rows_having_no_solution():
+    """Against HiGHS on the kinematic rows alone, both modes: empty ⇔ no free point satisfies them."""
+    import numpy as np
+    from scipy.optimize import linprog
+
+    from deepgait_warp.feasibility.bench import random_lift_land_steps
+
+    from deepgait_warp.feasibility.check import _prefilter
+
+    prev, nxt, mu = random_lift_land_steps(160, seed=19)
+    empties = 0
+    for mode in ("discrete", "continuous"):
+        cfg = FeasibilityConfig(mode=mode)
+        tr = assembly.make_transition(prev, nxt, mu, cfg)
+        # as in check_transitions: the rows that do not depend on x (the curve's ends) are the
+        # pre-filter's; what reaches kinematics_empty satisfies them
+        keep = torch.nonzero(~_prefilter(prev, nxt, tr, cfg)).squeeze(-1)
+        blocks = assembly.build_blocks(tr.select(keep), cfg)
+        empty = blocks.kinematics_empty()
+        for i in range(len(blocks)):
+            rows, lo, hi = (t[i].numpy() for t in (blocks.rows, blocks.rows_lo, blocks.rows_hi))
+            res = linprog(np.zeros(3), A_ub=np.vstack([rows, -rows]), b_ub=np.r_[hi, -lo],
+                          bounds=[(None, None)] * 3, method="highs")
+            assert res.status in (0, 2)
+            assert bool(empty[i]) == (res.status == 2), (mode, i)
+        empties += int(empty.sum())
+    assert empties > 10  # the draw holds cases the box alone decides

@@ -31,6 +31,11 @@ GRAVITY_M_S2 = 9.81
 MOMENT_SCALE_M = 0.5
 X_BOUND_M = 10.0
 OLD, COMMON, NEW = 0, 1, 2
+# A kinematic row whose coefficient on the free point is below this does not bound it (the
+# curve's ends; in continuous mode also each piece's second control point, where the free
+# point's Bernstein weight has zero slope). Such a row is violated beyond _CONSTANT_ROW_TOL_M.
+_ALPHA_MIN = 1e-9
+_CONSTANT_ROW_TOL_M = 1e-9
 
 
 @dataclass
@@ -193,6 +198,12 @@ class LPBlocks:
     rows: torch.Tensor  # (N,R,3) kinematic and acceleration rows on x
     rows_lo: torch.Tensor  # (N,R)
     rows_hi: torch.Tensor  # (N,R)
+    # The kinematic rows folded per stance (OLD, NEW): axes_s·x ∈ [kin_lo_s, kin_hi_s] (heading
+    # frame of the stance; ±inf where no row bounds x; lo = +inf, hi = −inf where a row that
+    # does not depend on x is violated).
+    kin_axes: torch.Tensor  # (N,2,3,3)
+    kin_lo: torch.Tensor  # (N,2,3)
+    kin_hi: torch.Tensor  # (N,2,3)
 
     def __len__(self) -> int:
         return self.W.shape[0]
@@ -201,7 +212,35 @@ class LPBlocks:
         """The cases picked by an index tensor."""
         pick = lambda t: t[index]  # noqa: E731
         return LPBlocks(pick(self.W), pick(self.w0), pick(self.G), pick(self.lam_upper), self.widths,
-                        pick(self.rows), pick(self.rows_lo), pick(self.rows_hi))
+                        pick(self.rows), pick(self.rows_lo), pick(self.rows_hi),
+                        pick(self.kin_axes), pick(self.kin_lo), pick(self.kin_hi))
+
+    def kinematics_empty(self, tol_m: float = 1e-9) -> torch.Tensor:
+        """(N,) bool: no free point x satisfies the kinematic rows alone, so the LP is INFEASIBLE.
+
+        Each stance's rows are one box in its heading frame (they are the box's axes scaled by
+        α ≥ 0; a row that does not depend on x either holds or empties the box); two boxes share
+        the vertical axis, so they are disjoint iff their z ranges are, or
+        their xy rectangles are (separating-axis test on the four edge normals). Exact, with
+        ``tol_m`` of slack towards "not empty"; the proof is the pair of disjoint intervals.
+        """
+        lo, hi, axes = self.kin_lo, self.kin_hi, self.kin_axes
+        empty = (lo > hi + tol_m).flatten(1).any(1)
+        empty |= torch.maximum(lo[:, 0, 2], lo[:, 1, 2]) > torch.minimum(hi[:, 0, 2], hi[:, 1, 2]) + tol_m
+        bounded = torch.isfinite(lo[..., :2]).all(-1).all(-1) & torch.isfinite(hi[..., :2]).all(-1).all(-1)
+        if bool(bounded.any()):
+            zero = torch.zeros_like(lo[..., :2])
+            centre_h = torch.where(bounded[:, None, None], (lo[..., :2] + hi[..., :2]) / 2, zero)  # (N,2,2)
+            half = torch.where(bounded[:, None, None], (hi[..., :2] - lo[..., :2]).clamp_min(0) / 2, zero)
+            uv = axes[:, :, :2, :2]  # (N,2,2 axes,2 xy): the stances' u and v in world xy
+            centre = torch.einsum("nsa,nsax->nsx", centre_h, uv)  # world xy
+            normals = uv.reshape(-1, 4, 2)  # u_old, v_old, u_new, v_new
+            # radius of each rectangle projected on each normal: Σ half_a |normal·axis_a|
+            dots = torch.einsum("nkx,nsax->nksa", normals, uv).abs()  # (N,4 normals,2 stances,2 axes)
+            radius = (dots * half[:, None]).sum(-1)  # (N,4,2)
+            gap = torch.einsum("nkx,nx->nk", normals, centre[:, 0] - centre[:, 1]).abs()
+            empty |= bounded & (gap > radius.sum(-1) + tol_m).any(1)
+        return empty
 
     def residual(self, x: torch.Tensor, lam: torch.Tensor):
         """How far (x (N,3), λ (N,K,c)) is from satisfying the LP, after clipping both to their bounds.
@@ -333,8 +372,24 @@ def build_blocks(tr: Transition, cfg: FeasibilityConfig) -> LPBlocks:
         rows.append((a_alpha[..., None, None] * eye).reshape(N, -1, 3))
         lows.append((-cfg.acc_bound_m_s2 - a_beta).reshape(N, -1))
         ups.append((cfg.acc_bound_m_s2 - a_beta).reshape(N, -1))
+    # per stance: axes·x within the intersection over its points of (bound − axes·β)/α, α > 0
+    inf = torch.tensor(float("inf"), dtype=dtype)
+    stance_of = torch.tensor(k_stance)
+    kin_axes, kin_lo, kin_hi = [], [], []
+    for st in (OLD, NEW):
+        pick = stance_of == st
+        a = k_alpha[:, pick][..., None]  # (N,k,1)
+        free = a > _ALPHA_MIN
+        safe = torch.where(free, a, torch.ones_like(a))
+        lo_rel, hi_rel = k_lo[:, pick] - h_beta[:, pick], k_hi[:, pick] - h_beta[:, pick]
+        # a row that does not bound x holds or fails on its own: a failing one empties the box
+        broken = (~free & ((lo_rel > _CONSTANT_ROW_TOL_M) | (hi_rel < -_CONSTANT_ROW_TOL_M))).any(1)
+        kin_lo.append(torch.where(broken, inf, torch.where(free, lo_rel / safe, -inf).amax(1)))
+        kin_hi.append(torch.where(broken, -inf, torch.where(free, hi_rel / safe, inf).amin(1)))
+        kin_axes.append(boxes[st][2] if st in boxes else heading_axes(tr.yaw[st]))
     return LPBlocks(W, w0, G, lam_upper, tuple(gens[st].shape[-1] for st in w_stance),
-                    torch.cat(rows, 1), torch.cat(lows, 1), torch.cat(ups, 1))
+                    torch.cat(rows, 1), torch.cat(lows, 1), torch.cat(ups, 1),
+                    torch.stack(kin_axes, 1), torch.stack(kin_lo, 1), torch.stack(kin_hi, 1))
 
 
 def assemble(tr: Transition, cfg: FeasibilityConfig) -> LPBatch:

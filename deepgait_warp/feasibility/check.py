@@ -14,7 +14,9 @@ Cheap structural pre-filters answer INFEASIBLE without an LP:
     the LP cannot express; documented in robot/reach.py);
   * the start CoM outside the old stance's kinematic box, the end CoM outside the new
     one's, or an empty box: the LP has these rows with no dependence on x (α = 0 at the
-    ends), so it would say INFEASIBLE too.
+    ends), so it would say INFEASIBLE too;
+  * kinematic rows that no free point satisfies (LPBlocks.kinematics_empty: the two
+    stances' boxes for x are disjoint), an exact INFEASIBLE of the same LP.
 
 Then, with ``certificate_fast_path`` (default), certify.py tries batched minimum-norm
 certificates on the LP's block form; a case is FEASIBLE without an LP only if its
@@ -128,6 +130,11 @@ def _run(prev, nxt, mu_t, cfg, status, point, counts) -> None:
     if not todo.numel():
         return
     blocks = assembly.build_blocks(tr.select(todo), cfg)
+    empty = blocks.kinematics_empty()
+    if bool(empty.any()):  # the kinematic rows alone have no solution: INFEASIBLE, proven
+        counts["prefiltered"] += int(empty.sum())
+        keep = torch.nonzero(~empty).squeeze(-1)
+        todo, blocks = todo[keep], blocks.select(keep)
     if cfg.certificate_fast_path:
         todo, blocks = _certify_stage(tr, todo, blocks, cfg, status, point, counts)
     if cfg.mode == "continuous" and cfg.screen_samples_per_phase > 0 and todo.numel():
