@@ -20,9 +20,10 @@ def _terrain(text: str) -> str:
     return text
 
 
-def _add_common(p, policy: bool = True) -> None:
+def _add_common(p, policy: bool = True, seed_default: int | None = 0,
+                seed_help: str = "seed of starts and goals (default 0)") -> None:
     p.add_argument("--terrain", type=_terrain, required=True, help=f"one of {', '.join(TERRAINS)}")
-    p.add_argument("--seed", type=int_at_least(0), default=0, help="seed of starts and goals (default 0)")
+    p.add_argument("--seed", type=int_at_least(0), default=seed_default, help=seed_help)
     if policy:
         p.add_argument("--policy", default=None,
                        help="a planner .pt checkpoint or .onnx file (default: the shipped planner_<terrain>.pt)")
@@ -61,9 +62,20 @@ def register_train(subparsers) -> None:
 
 
 def register_eval(subparsers) -> None:
+    from deepgait_warp.planner.evaluate import SECTION_EVAL_SEED
+
     p = subparsers.add_parser("planner", help="ESR, phases to goal, infeasible endings of a planner policy")
-    _add_common(p)
-    p.add_argument("--episodes", type=int_at_least(1), default=100)
+    _add_common(p, seed_default=None,
+                seed_help=f"seed of starts and goals (default 0; with --section/--sections {SECTION_EVAL_SEED}, "
+                          "held out from the shipped planners' training and selection seeds)")
+    p.add_argument("--episodes", type=int_at_least(1), default=100,
+                   help="episodes (with --section/--sections: per section and policy)")
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--section", default=None,
+                       help="episodes that cross this section of the terrain (start before it, goal beyond it); "
+                            "the zero-action and scripted-crawl baselines run on the same episodes")
+    which.add_argument("--sections", choices=("all",), default=None, help="every section of the terrain, one table")
+    p.add_argument("--no-baselines", action="store_true", help="with --section/--sections: the policy only")
     p.add_argument("--feasibility", choices=("lp", "static"), default="lp",
                    help="transition check to evaluate under (default: the LP)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -122,11 +134,32 @@ def _policy_and_config(args, num_envs: int):
 def cmd_eval(args) -> int:
     from deepgait_warp.planner.evaluate import evaluate_policy, format_report
 
+    section = args.section or args.sections
+    if section is not None:
+        return _cmd_eval_sections(args, section)
+    if args.no_baselines:
+        raise UserInputError("--no-baselines: the mixed ESR has no baselines; expected it with --section or --sections")
+    args.seed = 0 if args.seed is None else args.seed
     with quiet_stdout(args.json):
         path, policy, cfg = _policy_and_config(args, args.episodes)
         result = evaluate_policy(policy, cfg)
     result["policy"] = str(path)
     print(json.dumps(result, indent=2) if args.json else format_report(result, path))
+    return 0
+
+
+def _cmd_eval_sections(args, section: str) -> int:
+    from deepgait_warp.planner.evaluate import SECTION_EVAL_SEED, evaluate_sections, format_section_table
+    from deepgait_warp.planner.policy import load_planner_policy, resolve_policy
+
+    seed = SECTION_EVAL_SEED if args.seed is None else args.seed
+    with quiet_stdout(args.json):
+        path = resolve_policy(args.policy, args.terrain)
+        policy = load_planner_policy(path)
+        result = evaluate_sections(policy, policy.meta, args.terrain, section, args.episodes, seed,
+                                   feasibility=args.feasibility, baselines=not args.no_baselines)
+    result["policy_path"] = str(path)
+    print(json.dumps(result, indent=2) if args.json else format_section_table(result, path))
     return 0
 
 

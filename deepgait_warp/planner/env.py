@@ -32,7 +32,8 @@ from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE, SOLVER_FAILED
 
 
 class PlannerEnv(VecEnv):
-    def __init__(self, cfg: PlannerEnvConfig, view=None, transition=None):
+    def __init__(self, cfg: PlannerEnvConfig, view=None, transition=None, section=None):
+        """``section`` (a ``planner.sections.Section``): draw every episode across it (evaluation)."""
         self.cfg = cfg
         self.num_envs = cfg.num_envs
         self.device = torch.device(cfg.device)
@@ -46,7 +47,13 @@ class PlannerEnv(VecEnv):
         self.transition = transition if transition is not None else real_check
         # Starts must be able to stand still under the real check, also when a test injects
         # its own transition rule.
-        self.sampler = EpisodeSampler(view, cfg.episode, cfg.action, cfg.seed, cfg.device, stand_check=real_check)
+        if section is None:
+            self.sampler = EpisodeSampler(view, cfg.episode, cfg.action, cfg.seed, cfg.device, stand_check=real_check)
+        else:
+            from deepgait_warp.planner.sections import SectionSampler
+
+            self.sampler = SectionSampler(view, cfg.episode, cfg.action, cfg.seed, section, cfg.device,
+                                          stand_check=real_check)
         self.num_actions = action_dim(cfg.action)
         self.max_episode_length = cfg.episode.max_phases
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)

@@ -44,6 +44,11 @@ class EpisodeSampler:
         self.device = torch.device(device)
         self.rng = np.random.default_rng(seed)
         self.gen = torch.Generator().manual_seed(seed)
+        self._build_pools()
+
+    def _build_pools(self) -> None:
+        """Start and goal pools (and the curriculum's focus pool); ``SectionSampler`` replaces them."""
+        cfg, view = self.cfg, self.view
         p = cfg.pose_pool_size
         start, _ = view.standing_poses(self.rng, p, cfg.start_region or None)
         self.start_pool = torch.as_tensor(start, dtype=torch.float32)
@@ -77,13 +82,17 @@ class EpisodeSampler:
         pick = torch.where(ok.any(1), score.argmax(1), miss.argmin(1))
         return pool[pick]
 
-    def _draw(self, n: int):
-        cfg = self.cfg
+    def pick_starts_and_goals(self, n: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """n start poses from the pool (a ``focus_share`` of them from the focus pool) and a goal each."""
         start = self.start_pool[torch.randint(len(self.start_pool), (n,), generator=self.gen)]
         if self.focus_pool is not None:
-            focus = torch.rand(n, generator=self.gen) < cfg.focus_share
+            focus = torch.rand(n, generator=self.gen) < self.cfg.focus_share
             start[focus] = self.focus_pool[torch.randint(len(self.focus_pool), (int(focus.sum()),), generator=self.gen)]
-        goal = self.sample_goals(start)
+        return start, self.sample_goals(start)
+
+    def _draw(self, n: int):
+        cfg = self.cfg
+        start, goal = self.pick_starts_and_goals(n)
         heading = torch.atan2(goal[:, 1] - start[:, 1], goal[:, 0] - start[:, 0])
         b = torch.tensor(cfg.attitude_bounds_rad)
         euler = self._uniform((n, 3), -b, b)

@@ -94,3 +94,68 @@ def format_report(result: dict, policy_path: Path | str) -> str:
         f"  time-outs            {100 * result['time_out_rate']:.1f} %\n"
         f"  wall time            {result['wall_s']:.1f} s"
     )
+
+
+# --- ESR by terrain section (issue 12) ---------------------------------------------------------
+# Default seed of section evaluations: neither the training seed of the shipped planners (their
+# env config says 0) nor the seeds their checkpoints were selected on (10-12, docs/results.md),
+# so no evaluation start repeats a training or selection draw. ``--seed`` overrides it.
+SECTION_EVAL_SEED = 7
+_ROW_KEYS = ("episodes", "esr", "infeasible_rate", "solver_failed_rate", "time_out_rate", "mean_phases_to_goal", "wall_s")
+
+
+def training_seed(meta: dict | None) -> int | None:
+    """The seed of the env the policy was trained in (its starts and goals), if recorded."""
+    return ((meta or {}).get("env_config") or {}).get("seed")
+
+
+def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choice: str, episodes: int,
+                      seed: int, feasibility: str = "lp", baselines: bool = True) -> dict:
+    """ESR of ``policy`` (and the baselines, on the same episodes) per section of the terrain.
+
+    Every (section, policy) row runs ``episodes`` episodes in a fresh env with the same seed, so all
+    policies start from the same phases towards the same goals. A section's phase budget is
+    ``sections.phase_budget`` (its episodes are longer than the training ones)."""
+    from deepgait_warp.planner.baselines import baseline_policies
+    from deepgait_warp.planner.env import PlannerEnv
+    from deepgait_warp.planner.sections import phase_budget, select_sections
+    from deepgait_warp.planner.terrain_view import TerrainView
+    from deepgait_warp.terrain import load_terrain
+
+    base_cfg = env_config_for(meta, terrain_name, episodes, seed, feasibility=feasibility)
+    terrain = load_terrain(base_cfg.terrain, base_cfg.terrain_seed)
+    sections = select_sections(terrain, section_choice)     # an unknown name fails before any work
+    view = TerrainView(terrain, device=base_cfg.device)
+    rows = []
+    for section in sections:
+        ep = base_cfg.episode
+        budget = phase_budget(section, ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)
+        cfg = env_config_for(meta, terrain_name, episodes, seed, feasibility=feasibility,
+                             episode=dict(to_dict(ep), max_phases=budget))
+        policies = {"policy": policy}
+        if baselines:
+            policies |= baseline_policies(cfg.action, budget)
+        for name, pol in policies.items():
+            env = PlannerEnv(cfg, view=view, section=section)
+            result = evaluate_policy(pol, cfg, env)
+            rows.append({"section": section.name, "region": section.region, "policy": name,
+                         "phase_budget": budget, **{k: result[k] for k in _ROW_KEYS}})
+    return {"terrain": terrain_name, "terrain_seed": base_cfg.terrain_seed, "seed": seed,
+            "training_seed": training_seed(meta), "feasibility": feasibility, "rows": rows}
+
+
+def format_section_table(result: dict, policy_path: Path | str) -> str:
+    trained = result["training_seed"]
+    held_out = "held out" if trained is not None and trained != result["seed"] else "NOT held out"
+    lines = [f"planner ESR by section on {result['terrain']} (terrain seed {result['terrain_seed']}), "
+             f"evaluation seed {result['seed']} ({held_out}: the policy trained with seed {trained}), "
+             f"{result['feasibility']} transitions; policy {policy_path}",
+             f"{'section':<16} {'policy':<15} {'episodes':>8} {'ESR %':>6} {'infeas %':>8} {'solver %':>8} "
+             f"{'t-out %':>7} {'phases':>6} {'budget':>6}"]
+    for r in result["rows"]:
+        mp = r["mean_phases_to_goal"]
+        lines.append(f"{r['section']:<16} {r['policy']:<15} {r['episodes']:>8} {100 * r['esr']:>6.1f} "
+                     f"{100 * r['infeasible_rate']:>8.1f} {100 * r['solver_failed_rate']:>8.1f} "
+                     f"{100 * r['time_out_rate']:>7.1f} {'-' if mp is None else f'{mp:.1f}':>6} {r['phase_budget']:>6}")
+    lines.append("phases: mean phases of the successful episodes; budget: the section's phase limit")
+    return "\n".join(lines)

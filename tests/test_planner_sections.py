@@ -1,0 +1,125 @@
+"""Planner episodes by terrain section (issue 12): table, geometry, baselines, CLI."""
+
+import json
+
+import pytest
+import torch
+
+from deepgait_warp.cli import main
+from deepgait_warp.errors import UserInputError
+from deepgait_warp.planner.actions import action_dim, decode_actions
+from deepgait_warp.planner.baselines import ScriptedCrawl, zero_actions
+from deepgait_warp.planner.config import default_config
+from deepgait_warp.planner.env import PlannerEnv
+from deepgait_warp.planner.evaluate import SECTION_EVAL_SEED, evaluate_policy
+from deepgait_warp.planner.sections import (LANDING_REGIONS, Crossing, Section, section_pairs,
+                                            terrain_sections)
+from deepgait_warp.planner.terrain_view import TerrainView
+from deepgait_warp.terrain import load_terrain
+from deepgait_warp.terrain.scenario import list_scenarios
+
+_VIEWS: dict[str, TerrainView] = {}
+
+
+def _view(name: str) -> TerrainView:
+    if name not in _VIEWS:
+        _VIEWS[name] = TerrainView(load_terrain(name))
+    return _VIEWS[name]
+
+
+def _section_env(terrain: str, section: Section, n: int = 24, seed: int = 3, **overrides) -> PlannerEnv:
+    cfg = default_config(terrain, num_envs=n, seed=seed, feasibility="static", **overrides)
+    return PlannerEnv(cfg, view=_view(terrain), section=section)
+
+
+def test_every_registered_terrain_has_sections_from_its_regions():
+    for name in list_scenarios():
+        terrain = load_terrain(name)
+        table = terrain_sections(terrain)
+        assert table, name
+        # every obstacle region of the terrain is crossed by some section
+        regions = {s.region for s in table.values()}
+        obstacles = {r for r, rects in terrain.regions.items() if rects and r not in LANDING_REGIONS}
+        assert obstacles <= regions, (name, obstacles - regions)
+    assert list(terrain_sections(load_terrain("temple_ascent"))) == [
+        "stairs_up", "stairs_down", "gaps", "stepping_stones", "bridge"]
+    assert set(terrain_sections(load_terrain("random_stairs"))) == {"step_up", "step_down", "step_level"}
+    assert list(terrain_sections(load_terrain("flat_world"))) == ["flat"]
+
+
+def _along(xy: torch.Tensor, c: Crossing) -> torch.Tensor:
+    """Coordinate along the crossing's walking direction (increases towards the goal)."""
+    return c.direction * xy[..., c.axis]
+
+
+@pytest.mark.parametrize("terrain", ["temple_ascent", "random_stairs"])
+def test_episodes_start_before_the_section_and_have_goals_beyond_it(terrain):
+    view = _view(terrain)
+    for section in terrain_sections(view.terrain).values():
+        env = _section_env(terrain, section)
+        radius = env.cfg.episode.success_radius_m
+        base, feet, goal = env.phase.position[:, :2], env.phase.feet[..., :2], env.goal[:, :2]
+        # each episode belongs to one crossing of the section (random stairs: many cell boundaries)
+        fits = []
+        for c in section.crossings:
+            entry, exit_ = c.direction * c.entry_m, c.direction * c.exit_m
+            lat = 1 - c.axis
+            ok = ((_along(feet, c) < entry).all(1)                    # every foot on the approach
+                  & (_along(goal, c) - radius > exit_)                 # a success needs the base past the exit
+                  & (base[:, lat] >= c.lateral_m[0]) & (base[:, lat] <= c.lateral_m[1]))
+            fits.append(ok)
+        assert torch.stack(fits).any(0).all(), section.name
+
+
+def test_a_success_needs_a_crossing_zero_actions_never_reach_the_goal():
+    section = terrain_sections(_view("temple_ascent").terrain)["bridge"]
+    env = _section_env("temple_ascent", section, n=8, episode={"max_phases": 20})
+    # zero actions decode to the neutral proposal: the same four feet, nothing lands or lifts
+    prop, info = decode_actions(torch.zeros(8, action_dim(env.cfg.action)), env.phase, env.view.height_at, env.cfg.action)
+    assert prop.contacts.all() and not info["landing"].any()
+    assert torch.allclose(prop.feet, env.phase.feet)
+    result = evaluate_policy(zero_actions(env.cfg.action), env.cfg, env)
+    assert result["esr"] == 0.0 and result["time_out_rate"] == 1.0
+
+
+def test_baselines_run_on_the_same_episodes():
+    section = terrain_sections(_view("flat_world").terrain)["flat"]
+    a, b = _section_env("flat_world", section, n=16), _section_env("flat_world", section, n=16)
+    assert torch.equal(a.phase.position, b.phase.position) and torch.equal(a.goal, b.goal)
+    # the scripted crawl walks: on Flat-World it reaches goals beyond the line it crosses
+    result = evaluate_policy(ScriptedCrawl(b.cfg.action, b.max_episode_length), b.cfg, b)
+    assert result["esr"] > 0.5
+
+
+def test_a_section_without_standing_room_is_named():
+    terrain = _view("temple_ascent").terrain
+    nowhere = Section("nowhere", "pit", (Crossing(0, +1, 60.0, 61.0, (-2.0, 2.0)),))
+    import numpy as np
+
+    with pytest.raises(UserInputError, match="section 'nowhere'.*no valid standing start"):
+        section_pairs(terrain, nowhere, np.random.default_rng(0))
+
+
+def test_unknown_section_exits_2_naming_the_allowed_ones(capsys):
+    assert main(["eval", "planner", "--terrain", "temple_ascent", "--section", "bogus"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("deepgait: error:")
+    assert "'bogus'" in err[0] and "stairs_up" in err[0] and "bridge" in err[0]
+    assert main(["eval", "planner", "--terrain", "flat_world", "--no-baselines"]) == 2
+    assert "--no-baselines" in capsys.readouterr().err
+
+
+def test_section_table_as_json_on_a_held_out_seed(capsys):
+    assert main(["eval", "planner", "--terrain", "flat_world", "--section", "flat", "--episodes", "4",
+                 "--feasibility", "static", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["seed"] == SECTION_EVAL_SEED != result["training_seed"] == 0
+    assert [r["policy"] for r in result["rows"]] == ["policy", "zero actions", "scripted crawl"]
+    for row in result["rows"]:
+        assert row["section"] == "flat" and row["episodes"] == 4
+        ends = row["esr"] + row["infeasible_rate"] + row["solver_failed_rate"] + row["time_out_rate"]
+        assert abs(ends - 1.0) < 1e-6 and row["phase_budget"] >= 50 and "mean_phases_to_goal" in row
+    # without --section the mixed ESR keeps its seed 0
+    assert main(["eval", "planner", "--terrain", "flat_world", "--episodes", "4", "--feasibility", "static",
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["seed"] == 0
