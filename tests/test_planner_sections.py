@@ -148,3 +148,34 @@ def test_shipped_planners_cross_their_sections(terrain):
         assert esr[(section, "policy")] >= floor, (terrain, section, esr[(section, "policy")])
         # a success needs motion: standing still never crosses, and the policy beats it
         assert esr[(section, "zero actions")] == 0.0
+
+
+def test_training_draws_a_share_of_its_episodes_as_crossings():
+    """episode.section_share: that share of episodes starts on a section's approach with its goal
+    beyond the exit; the rest are the usual 1-2 m episodes. Evaluation draws none of them."""
+    from deepgait_warp.config import to_dict
+    from deepgait_warp.planner.evaluate import env_config_for
+    from deepgait_warp.planner.sections import terrain_sections
+
+    terrain = load_terrain("temple_ascent")
+    gaps = terrain_sections(terrain)["gaps"]
+    (crossing,) = gaps.crossings
+    n = 200
+    cfg = default_config("temple_ascent", num_envs=n, seed=5, feasibility="static",
+                         episode={"section_share": 0.5, "sections": "gaps"})
+    env = PlannerEnv(cfg, view=_view("temple_ascent"))
+    along = crossing.axis
+    before = (env.phase.position[:, along] - crossing.entry_m) * crossing.direction < 0
+    beyond = (env.goal[:, along] - crossing.exit_m) * crossing.direction > 0
+    crossing_share = float((before & beyond).double().mean())
+    assert 0.35 < crossing_share < 0.65, crossing_share
+    distance = (env.goal[:, :2] - env.phase.position[:, :2]).norm(dim=1)
+    assert bool((distance[~(before & beyond)] <= cfg.episode.goal_distance_range_m[1] + 0.01).all())
+    assert env_config_for({"env_config": to_dict(cfg)}, "temple_ascent", 4, 0).episode.section_share == 0.0
+
+
+def test_an_unknown_training_section_is_named():
+    cfg = default_config("temple_ascent", num_envs=4, seed=5, feasibility="static",
+                         episode={"section_share": 0.5, "sections": "gapz"})
+    with pytest.raises(UserInputError, match="gapz"):
+        PlannerEnv(cfg, view=_view("temple_ascent"))

@@ -104,9 +104,17 @@ class EpisodeConfig:
     # (eval planner, the ESR) always draws with share 0, i.e. as the paper does.
     focus_regions: str = ""
     focus_share: float = field(default=0.0, metadata=bounds(0.0, 1.0))
+    # Training on crossings: this share of episodes starts on the approach of one of ``sections``
+    # (comma-separated names of planner/sections.py, or "all") with its goal beyond it, as the
+    # section evaluation draws them; the rest as above. Evaluation always draws with share 0.
+    section_share: float = field(default=0.0, metadata=bounds(0.0, 1.0))
+    sections: str = "all"
 
     def check(self, where: str) -> None:
         _check_range(where, "goal_distance_range_m", self.goal_distance_range_m)
+        if self.section_share > 0.0 and not self.sections.strip():
+            raise UserInputError(f"{where}.section_share: {self.section_share!r} needs {where}.sections; "
+                                 "expected section names (e.g. \"gaps,stairs_up\"), \"all\", or section_share = 0")
         if self.focus_share > 0.0 and not self.focus_regions.strip():
             raise UserInputError(f"{where}.focus_share: {self.focus_share!r} needs {where}.focus_regions; "
                                  "expected region names (e.g. \"gaps,stepping_stones\") or focus_share = 0")

@@ -57,6 +57,10 @@ class EpisodeSampler:
         else:
             goal, _ = view.standing_poses(self.rng, p, cfg.goal_region or None)
             self.goal_pool = torch.as_tensor(goal, dtype=torch.float32)
+        # Training on crossings: (start, goal) pairs of the named sections, equal shares per crossing.
+        self.section_starts = self.section_goals = None
+        if cfg.section_share > 0.0:
+            self._build_section_pool()
         # Training curriculum: a pool per focus region, equal shares.
         self.focus_pool = None
         if cfg.focus_share > 0.0:
@@ -82,13 +86,31 @@ class EpisodeSampler:
         pick = torch.where(ok.any(1), score.argmax(1), miss.argmin(1))
         return pool[pick]
 
+    def _build_section_pool(self) -> None:
+        from deepgait_warp.planner.sections import Section, section_pairs, select_sections
+
+        terrain = self.view.terrain
+        names = [n.strip() for n in self.cfg.sections.split(",") if n.strip()]
+        chosen = [s for name in names for s in select_sections(terrain, name)]
+        # one pool over every crossing of the chosen sections (names may repeat a section: once)
+        crossings = tuple(dict.fromkeys(c for s in chosen for c in s.crossings))
+        start, goal = section_pairs(terrain, Section("training", "", crossings), self.rng)
+        self.section_starts = torch.as_tensor(start, dtype=torch.float32)
+        self.section_goals = torch.as_tensor(goal, dtype=torch.float32)
+
     def pick_starts_and_goals(self, n: int) -> tuple[torch.Tensor, torch.Tensor]:
-        """n start poses from the pool (a ``focus_share`` of them from the focus pool) and a goal each."""
+        """n start poses from the pool (a ``focus_share`` of them from the focus pool) and a goal
+        each; a ``section_share`` of the episodes instead as a crossing (start and its goal)."""
         start = self.start_pool[torch.randint(len(self.start_pool), (n,), generator=self.gen)]
         if self.focus_pool is not None:
             focus = torch.rand(n, generator=self.gen) < self.cfg.focus_share
             start[focus] = self.focus_pool[torch.randint(len(self.focus_pool), (int(focus.sum()),), generator=self.gen)]
-        return start, self.sample_goals(start)
+        goal = self.sample_goals(start)
+        if self.section_starts is not None:
+            crossing = torch.rand(n, generator=self.gen) < self.cfg.section_share
+            pick = torch.randint(len(self.section_starts), (int(crossing.sum()),), generator=self.gen)
+            start[crossing], goal[crossing] = self.section_starts[pick], self.section_goals[pick]
+        return start, goal
 
     def _draw(self, n: int):
         cfg = self.cfg

@@ -37,7 +37,7 @@ def env_config_for(meta: dict | None, terrain: str, num_envs: int, seed: int, **
         data["episode"] = dict(data["episode"], start_stance=trained["episode"]["start_stance"])
     data.update(num_envs=num_envs, seed=seed, **overrides)
     # The ESR is measured on the paper's start distribution, whatever curriculum trained the policy.
-    data["episode"] = dict(data["episode"], focus_regions="", focus_share=0.0)
+    data["episode"] = dict(data["episode"], focus_regions="", focus_share=0.0, section_share=0.0)
     return from_dict(PlannerEnvConfig, data, where="planner")
 
 
