@@ -89,3 +89,25 @@ def test_train_resume_eval_plot_roundtrip(tmp_path, capsys):
     png = tmp_path / "plan.png"
     assert main(["plot", "plan", "--terrain", "flat_world", "--policy", str(run / "policy.onnx"), "--out", str(png)]) == 0
     assert png.stat().st_size > 10_000
+
+
+def test_a_shipped_policy_seeds_a_new_run(tmp_path, capsys):
+    """--init-from a shipped (actor-only) planner: the run starts from its actor weights and
+    iteration count, with a fresh critic and optimiser, and trains on."""
+    from deepgait_warp.planner.policy import resolve_policy
+
+    shipped = resolve_policy(None, "flat_world")
+    state = torch.load(shipped, weights_only=False)
+    assert "critic_state_dict" not in state and "optimizer_state_dict" not in state
+    done = int(state["iteration"])
+    run = tmp_path / "run"
+    assert main(["train", "planner", "--terrain", "flat_world", "--num-envs", "8", "--steps-per-env", "4",
+                 "--run-dir", str(run), "--feasibility", "static", "--iterations", str(done + 1),
+                 "--init-from", str(shipped)]) == 0
+    assert f"it {done + 1}/{done + 1}" in capsys.readouterr().out
+    seeded = torch.load(run / "checkpoints" / f"model_{done:05d}.pt", weights_only=False)
+    for key, value in state["actor_state_dict"].items():
+        assert torch.equal(seeded["actor_state_dict"][key], value), key
+    trained = torch.load(run / "checkpoints" / f"model_{done + 1:05d}.pt", weights_only=False)
+    assert "critic_state_dict" in trained and "optimizer_state_dict" in trained
+    assert any(not torch.equal(trained["actor_state_dict"][k], v) for k, v in state["actor_state_dict"].items())

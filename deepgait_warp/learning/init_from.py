@@ -2,7 +2,9 @@
 
 The new run folder gets a copy of the checkpoint (weights, optimiser state, iteration count)
 whose recorded env config is the *new* run's, so that ``train_policy(..., resume=True)``
-continues from it under the new settings (a resume proper refuses changed settings).
+continues from it under the new settings (a resume proper refuses changed settings). A shipped
+policy (trimmed: actor weights only, ``planner/policy.py: trim_checkpoint``) seeds the actor;
+the critic and the optimiser then start afresh (``train_policy`` loads what the copy has).
 """
 
 from __future__ import annotations
@@ -24,8 +26,9 @@ def seed_run_from_checkpoint(checkpoint: str, run_dir: str, resolved: dict, iter
     state = load_checkpoint(checkpoint)
     if state["meta"].get("kind") != kind:
         raise UserInputError(f"--init-from: {checkpoint!r} is not a {kind} checkpoint")
-    if "optimizer_state_dict" not in state:
-        raise UserInputError(f"--init-from: {checkpoint!r} is a trimmed policy; expected a training checkpoint")
+    if state.get("iteration") is None:
+        raise UserInputError(f"--init-from: {checkpoint!r} records no iteration count; expected a training "
+                             "checkpoint or a shipped policy (deepgait_warp/policies/*.pt)")
     done = int(state["iteration"])
     if done >= iterations:
         raise UserInputError(f"--iterations: {iterations} is not above the {done} iterations of --init-from")

@@ -114,7 +114,9 @@ def train_policy(
     with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints whole model summaries
         alg = PPO.construct_algorithm(obs, env, train_cfg, device)
     if state is not None:
-        alg.load(state, None, strict=True)
+        # a run seeded from a shipped (trimmed) policy has its actor only: critic and optimiser start fresh
+        full = "critic_state_dict" in state and "optimizer_state_dict" in state
+        alg.load(state, None if full else {"actor": True}, strict=True)
         torch.set_rng_state(state["torch_rng_state"])
 
     run.root.mkdir(parents=True, exist_ok=True)
