@@ -179,3 +179,13 @@ def test_an_unknown_training_section_is_named():
                          episode={"section_share": 0.5, "sections": "gapz"})
     with pytest.raises(UserInputError, match="gapz"):
         PlannerEnv(cfg, view=_view("temple_ascent"))
+
+
+def test_evaluation_keeps_the_default_phase_budget_whatever_the_training_used():
+    from deepgait_warp.config import to_dict
+    from deepgait_warp.planner.evaluate import env_config_for
+
+    trained = default_config("temple_ascent", episode={"section_share": 0.5, "max_phases": 150})
+    cfg = env_config_for({"env_config": to_dict(trained)}, "temple_ascent", 4, 0)
+    assert cfg.episode.max_phases == default_config("temple_ascent").episode.max_phases
+    assert cfg.episode.section_share == 0.0

@@ -35,6 +35,9 @@ def env_config_for(meta: dict | None, terrain: str, num_envs: int, seed: int, **
     if "start_stance" in trained.get("episode", {}):
         # the stance its observations saw at the start of every episode, on any terrain
         data["episode"] = dict(data["episode"], start_stance=trained["episode"]["start_stance"])
+    # The phase budget is part of the evaluation protocol, not of the policy: a run trained with
+    # longer episodes (e.g. on crossings) is measured with the terrain's default budget.
+    data["episode"] = dict(data["episode"], max_phases=to_dict(default_config(terrain))["episode"]["max_phases"])
     data.update(num_envs=num_envs, seed=seed, **overrides)
     # The ESR is measured on the paper's start distribution, whatever curriculum trained the policy.
     data["episode"] = dict(data["episode"], focus_regions="", focus_share=0.0, section_share=0.0)
