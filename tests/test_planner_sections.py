@@ -128,10 +128,12 @@ def test_section_table_as_json_on_a_held_out_seed(capsys):
 # Regression floors for the shipped planners, per section (held-out seed, LP transitions). They
 # sit a few points under the measured figures (docs/results.md, "Planner ESR by section": 100 %
 # flat; 99.0 / 98.3 / 100 % on steps up / down / level at 300 episodes), so a change that costs a
-# policy its crossings fails CI. Temple-Ascent's sections are at 0 % today and have no floor yet.
+# policy its crossings fails CI. Temple-Ascent: the bridge (99.3 % after the fine-tuning on
+# crossings); its other sections are at 0 % and have no floor yet.
 SECTION_ESR_FLOORS = {
     "flat_world": {"flat": 0.95},
     "random_stairs": {"step_up": 0.90, "step_down": 0.90, "step_level": 0.90},
+    "temple_ascent": {"bridge": 0.90},
 }
 
 
@@ -142,8 +144,10 @@ def test_shipped_planners_cross_their_sections(terrain):
     from deepgait_warp.planner.policy import load_planner_policy, resolve_policy
 
     policy = load_planner_policy(resolve_policy(None, terrain))
-    result = evaluate_sections(policy, policy.meta, terrain, "all", 100, SECTION_EVAL_SEED, baselines=True)
-    esr = {(r["section"], r["policy"]): r["esr"] for r in result["rows"]}
+    esr = {}
+    for section in SECTION_ESR_FLOORS[terrain]:
+        result = evaluate_sections(policy, policy.meta, terrain, section, 100, SECTION_EVAL_SEED, baselines=True)
+        esr |= {(r["section"], r["policy"]): r["esr"] for r in result["rows"]}
     for section, floor in SECTION_ESR_FLOORS[terrain].items():
         assert esr[(section, "policy")] >= floor, (terrain, section, esr[(section, "policy")])
         # a success needs motion: standing still never crosses, and the policy beats it
