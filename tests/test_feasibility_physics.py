@@ -229,7 +229,7 @@ def _tiny_lp(total: float):
 
     t = lambda v: torch.tensor([v], dtype=torch.float64)  # noqa: E731
     return LPBatch(A=t([[1.0, 1.0]]), b=t([total]), C=t([[1.0, -1.0]]), l=t([0.0]), u=t([0.5]),
-                   z_lower=t([0.0, 0.0]), z_upper=t([1.0, 1.0]), num_x=2)
+                   z_lower=t([0.0, 0.0]), z_upper=t([1.0, 1.0]))
 
 
 def test_farkas_margin_proves_infeasibility_and_nothing_else():

@@ -300,7 +300,6 @@ class LPBatch:
     u: torch.Tensor  # (N, n_in)
     z_lower: torch.Tensor  # (N, n)  box bounds on z
     z_upper: torch.Tensor  # (N, n)
-    num_x: int = 3
     # (first, end) columns of −G_k for wrench point k, whose equality rows are 6k … 6k+5
     wrench_blocks: tuple = ()
     # the block form it was laid out from (None for a hand-made LP)
@@ -309,7 +308,7 @@ class LPBatch:
     def select(self, index: torch.Tensor) -> "LPBatch":
         """The cases picked by an index tensor (same columns and rows)."""
         return LPBatch(*(t[index].contiguous() for t in (self.A, self.b, self.C, self.l, self.u, self.z_lower,
-                                                          self.z_upper)), num_x=self.num_x,
+                                                          self.z_upper)),
                        wrench_blocks=self.wrench_blocks,
                        blocks=None if self.blocks is None else self.blocks.select(index))
 

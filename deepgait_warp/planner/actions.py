@@ -72,6 +72,12 @@ def _affine(u: torch.Tensor, rng: tuple[float, float]) -> torch.Tensor:
     return lo + (u + 1.0) * (0.5 * (hi - lo))
 
 
+def normalised_action(value: torch.Tensor, rng: tuple[float, float]) -> torch.Tensor:
+    """The inverse of the decoder's affine map: physical value -> action number in [-1, 1]."""
+    lo, hi = rng
+    return (2.0 * (value - lo) / (hi - lo) - 1.0).clamp(-1.0, 1.0)
+
+
 def decode_actions(
     actions: torch.Tensor,
     current: PhaseBatch,

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import torch
 
-from deepgait_warp.planner.actions import action_dim, action_names, num_contact_logits
+from deepgait_warp.planner.actions import action_dim, action_names, normalised_action, num_contact_logits
 from deepgait_warp.planner.config import ActionConfig
 
 # Legs in state order LF, RF, LH, RH; the crawl lifts LH, LF, RH, RF (the static walk's order).
@@ -35,12 +35,6 @@ def zero_actions(action_cfg: ActionConfig):
         return torch.zeros(n, action_dim(action_cfg))
 
     return policy
-
-
-def _normalise(value: torch.Tensor, rng: tuple[float, float]) -> torch.Tensor:
-    """The inverse of the decoder's affine map: physical value -> action number in [-1, 1]."""
-    lo, hi = rng
-    return (2.0 * (value - lo) / (hi - lo) - 1.0).clamp(-1.0, 1.0)
 
 
 class ScriptedCrawl:
@@ -65,8 +59,8 @@ class ScriptedCrawl:
         # Land: all four feet; the swinging foot steps towards the goal.
         land = ~four
         a[land, 0] = 1.0
-        step_x = _normalise(CRAWL_STEP_M * goal_dir[:, 0], cfg.foot_step_x_range_m)
-        step_y = _normalise(CRAWL_STEP_M * goal_dir[:, 1], cfg.foot_step_y_range_m)
+        step_x = normalised_action(CRAWL_STEP_M * goal_dir[:, 0], cfg.foot_step_x_range_m)
+        step_y = normalised_action(CRAWL_STEP_M * goal_dir[:, 1], cfg.foot_step_y_range_m)
         for i, leg_name in enumerate(("LF", "RF", "LH", "RH")):
             rows = land & ~contacts[:, i]
             a[rows, self.names.index(f"{leg_name}_step_x")] = step_x[rows]
