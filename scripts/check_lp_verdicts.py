@@ -41,7 +41,8 @@ def main() -> int:
     prev, nxt = bench.random_crawl_steps(args.cases, seed=args.seed, stance_xy_m=stance)
     mu = torch.full((args.cases,), 0.7, dtype=torch.float64)
     tr = assembly.make_transition(prev, nxt, mu, cfg)
-    keep = torch.nonzero(~_prefilter(prev, nxt, tr, cfg)).squeeze(-1)
+    keep = torch.nonzero(~_prefilter(prev, nxt, cfg)).squeeze(-1)
+    keep = keep[~assembly.build_blocks(tr.select(keep), cfg).kinematics_empty()]  # as check_transitions
     lp = assembly.assemble(tr.select(keep), cfg)
     project, _, unproven = solve_batch(lp, cfg)
 

@@ -67,17 +67,12 @@ def test_kinematics_empty_is_exactly_the_kinematic_rows_having_no_solution():
 
     from deepgait_warp.feasibility.bench import random_lift_land_steps
 
-    from deepgait_warp.feasibility.check import _prefilter
-
     prev, nxt, mu = random_lift_land_steps(160, seed=19)
     empties = 0
     for mode in ("discrete", "continuous"):
         cfg = FeasibilityConfig(mode=mode)
-        tr = assembly.make_transition(prev, nxt, mu, cfg)
-        # as in check_transitions: the rows that do not depend on x (the curve's ends) are the
-        # pre-filter's; what reaches kinematics_empty satisfies them
-        keep = torch.nonzero(~_prefilter(prev, nxt, tr, cfg)).squeeze(-1)
-        blocks = assembly.build_blocks(tr.select(keep), cfg)
+        # all kinematic rows, the curve's ends (rows that do not depend on x) included
+        blocks = assembly.build_blocks(assembly.make_transition(prev, nxt, mu, cfg), cfg)
         empty = blocks.kinematics_empty()
         for i in range(len(blocks)):
             rows, lo, hi = (t[i].numpy() for t in (blocks.rows, blocks.rows_lo, blocks.rows_hi))

@@ -200,9 +200,10 @@ def test_proxsuite_verdicts_match_highs(mode):
     prev, nxt = random_crawl_steps(60 if mode == "discrete" else 20, seed=13)
     mu = torch.full((len(prev),), 0.7, dtype=torch.float64)
     tr = assembly.make_transition(prev, nxt, mu, cfg)
-    # What check_transitions hands to the solver: the cases its structural pre-filter does not answer
-    # (an empty box, an end CoM outside it: rows no x can satisfy, where proxsuite may not converge).
-    keep = torch.nonzero(~_prefilter(prev, nxt, tr, cfg)).squeeze(-1)
+    # What check_transitions hands to the solver: the cases its pre-filter and kinematic screen do
+    # not answer (kinematic rows no x can satisfy, where proxsuite may not converge).
+    keep = torch.nonzero(~_prefilter(prev, nxt, cfg)).squeeze(-1)
+    keep = keep[~assembly.build_blocks(tr.select(keep), cfg).kinematics_empty()]
     assert len(keep) >= len(prev) // 3
     lp = assembly.assemble(tr.select(keep), cfg)
     status, _, _ = solve_batch(lp, cfg)

@@ -12,11 +12,10 @@ Cheap structural pre-filters answer INFEASIBLE without an LP:
   * T < min_duration_s;
   * a stance foot farther than the leg reach from its hip at the given base pose (a rule
     the LP cannot express; documented in robot/reach.py);
-  * the start CoM outside the old stance's kinematic box, the end CoM outside the new
-    one's, or an empty box: the LP has these rows with no dependence on x (α = 0 at the
-    ends), so it would say INFEASIBLE too;
-  * kinematic rows that no free point satisfies (LPBlocks.kinematics_empty: the two
-    stances' boxes for x are disjoint), an exact INFEASIBLE of the same LP.
+  * kinematic rows that no free point satisfies (LPBlocks.kinematics_empty): the start CoM
+    outside the old stance's box or the end CoM outside the new one's (rows with no
+    dependence on x), an empty box, or the two stances' boxes for x disjoint; an exact
+    INFEASIBLE of the same LP.
 
 Then, with ``certificate_fast_path`` (default), certify.py tries batched minimum-norm
 certificates on the LP's block form; a case is FEASIBLE without an LP only if its
@@ -41,8 +40,6 @@ from deepgait_warp.phases import SupportPhase
 from deepgait_warp.robot.reach import feet_within_reach
 from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE, STATUS_NAMES
 
-_BOX_TOL_M = 1e-9
-
 
 @dataclass
 class FeasibilityResult:
@@ -54,21 +51,13 @@ class FeasibilityResult:
     counts: dict = field(default_factory=dict)
 
 
-def _prefilter(prev: SupportPhase, nxt: SupportPhase, tr: assembly.Transition, cfg: FeasibilityConfig) -> torch.Tensor:
+def _prefilter(prev: SupportPhase, nxt: SupportPhase, cfg: FeasibilityConfig) -> torch.Tensor:
     """(N,) bool: True where the case is INFEASIBLE without an LP."""
     bad = (prev.num_contacts() < 2) | (nxt.num_contacts() < 2)
     bad |= (prev.t_switch + nxt.t_elapsed) < cfg.min_duration_s
     if cfg.check_reach:
         bad |= ~feet_within_reach(prev.base_rotation, prev.base_position, prev.feet, prev.contacts)
         bad |= ~feet_within_reach(nxt.base_rotation, nxt.base_position, nxt.feet, nxt.contacts)
-    ends = {assembly.OLD: torch.zeros_like(tr.origin), assembly.NEW: tr.points[:, 4]}
-    for st, c in ends.items():
-        lo, hi, axes = assembly.stance_box(tr, st)
-        hc = torch.einsum("nij,nj->ni", axes, c)
-        bad |= ((hc < lo - _BOX_TOL_M) | (hc > hi + _BOX_TOL_M)).any(-1)
-    for st in (assembly.OLD, assembly.NEW):
-        lo, hi, _ = assembly.stance_box(tr, st)
-        bad |= (lo > hi).any(-1)
     return bad
 
 
@@ -124,7 +113,7 @@ def _single_torch_thread():
 
 def _run(prev, nxt, mu_t, cfg, status, point, counts) -> None:
     tr = assembly.make_transition(prev, nxt, mu_t, cfg)
-    pre = _prefilter(prev, nxt, tr, cfg)
+    pre = _prefilter(prev, nxt, cfg)
     counts["prefiltered"] = int(pre.sum())
     todo = torch.nonzero(~pre).squeeze(-1)
     if not todo.numel():
