@@ -1,5 +1,6 @@
 """Certificate fast path (feasibility/certify.py): same verdicts as the plain LP path, genuine certificates."""
 
+import pytest
 import torch
 from test_feasibility_physics import CASES, MASS, _max_cone_violation
 
@@ -65,3 +66,57 @@ def test_certified_curves_keep_the_wrench_in_the_cone():
             assert worst < 1e-3 * weight
             checked += 1
     assert checked > 0
+
+
+@pytest.mark.parametrize("mode", ["discrete", "continuous"])
+def test_round_zero_shares_one_inverse_per_stance(mode):
+    """Round 0 inverts B_k once per stance (its points share G_k and the weights); the result must
+    be the per-point solve's."""
+    from deepgait_warp.feasibility.certify import _min_norm_round, _stance_runs
+
+    cfg = FeasibilityConfig(mode=mode)
+    prev, nxt = random_crawl_steps(100, seed=41)
+    mu = torch.full((100,), 0.7, dtype=torch.float64)
+    blocks = assembly.build_blocks(assembly.make_transition(prev, nxt, mu, cfg), cfg)
+    runs = _stance_runs(blocks.point_stance)
+    assert len(runs) == 3  # old, common, new: one run each
+    weight = blocks.lam_upper > 0
+    x_ref = blocks.x_chord
+    rhs_ref = torch.cat([blocks.W, (blocks.w0 + (blocks.W @ x_ref[:, None, :, None])[..., 0])[..., None]], -1)
+    shared = _min_norm_round(blocks.W, rhs_ref, blocks.G, weight, x_ref, 10.0, runs)
+    per_point = _min_norm_round(blocks.W, rhs_ref, blocks.G, weight, x_ref, 10.0, None)
+    torch.testing.assert_close(shared[0], per_point[0], rtol=1e-7, atol=1e-9)
+    torch.testing.assert_close(shared[1], per_point[1], rtol=1e-7, atol=1e-9)
+    assert shared[2].tolist() == per_point[2].tolist()
+
+
+def test_the_chord_pass_certifies_what_the_first_pass_leaves():
+    """Continuous mode's control-point rows put many feasible free points far from the start CoM:
+    the pass towards the chord midpoint certifies some the first pass leaves, none that fail."""
+    from deepgait_warp.feasibility.certify import CERTIFY_PASSES
+
+    cfg = FeasibilityConfig(mode="continuous")
+    prev, nxt = random_crawl_steps(600, seed=43)
+    mu = torch.full((600,), 0.7, dtype=torch.float64)
+    blocks = assembly.build_blocks(assembly.make_transition(prev, nxt, mu, cfg), cfg)
+    first, _ = certify(blocks, cfg.verify_tol, passes=CERTIFY_PASSES[:1])
+    both, _ = certify(blocks, cfg.verify_tol)
+    assert (first <= both).all() and int(both.sum()) > int(first.sum())
+    verdicts = check_transitions(prev, nxt, mu, FeasibilityConfig(mode="continuous", certificate_fast_path=False))
+    assert bool(verdicts.feasible[both].all())  # every certificate agrees with the LP
+
+
+@pytest.mark.parametrize("mode", ["discrete", "continuous"])
+def test_the_batch_split_over_workers_gives_the_verdicts_of_one_pass(mode):
+    """check_transitions splits a large batch into one chunk per solver thread; every case is decided
+    on its own, so the verdicts, points and counts equal one single-threaded pass."""
+    from deepgait_warp.feasibility import check
+
+    n = 2 * check.CHUNK_MIN_CASES + 17
+    prev, nxt = random_crawl_steps(n, seed=47)
+    one = check_transitions(prev, nxt, 0.7, FeasibilityConfig(mode=mode, num_threads=1))
+    split = check_transitions(prev, nxt, 0.7, FeasibilityConfig(mode=mode, num_threads=2))
+    assert split.status.tolist() == one.status.tolist()
+    assert 0 < one.counts["infeasible"] and 0 < one.counts["feasible"]
+    torch.testing.assert_close(split.com_control_point, one.com_control_point, equal_nan=True)
+    assert split.counts == one.counts

@@ -119,8 +119,11 @@ def test_a_false_infeasibility_claim_of_proxsuite_is_caught_and_solved_again(mon
                     A_eq=A, b_eq=b, bounds=list(zip(zl, zu)), method="highs")
     assert highs.status == 0  # feasible
 
-    kept = check_transitions(prev, nxt, mu=MU, config=FeasibilityConfig(mode="discrete", samples_per_phase=3,
-                                                                        resolve_regularization=0.0))
+    # the LP path alone (the certificate's chord pass finds this point without an LP)
+    lp_only = dict(mode="discrete", samples_per_phase=3, certificate_fast_path=False)
+    kept = check_transitions(prev, nxt, mu=MU, config=FeasibilityConfig(**lp_only, resolve_regularization=0.0))
     assert kept.status.tolist() == [INFEASIBLE] and kept.counts["unproven_infeasible"] == 1
-    solved = check_transitions(prev, nxt, mu=MU, config=cfg)
+    solved = check_transitions(prev, nxt, mu=MU, config=FeasibilityConfig(**lp_only))
     assert solved.status.tolist() == [FEASIBLE] and solved.counts["unproven_infeasible"] == 0
+    certified = check_transitions(prev, nxt, mu=MU, config=cfg)
+    assert certified.status.tolist() == [FEASIBLE] and certified.counts["certified"] == 1

@@ -204,6 +204,12 @@ class LPBlocks:
     kin_axes: torch.Tensor  # (N,2,3,3)
     kin_lo: torch.Tensor  # (N,2,3)
     kin_hi: torch.Tensor  # (N,2,3)
+    # (K,) the stance (OLD, COMMON, NEW) of each wrench point: points of one stance share G_k
+    # and λ_upper_k, so the certificate's first round factorises once per stance
+    point_stance: tuple = ()
+    # (N,3) the chord midpoint (c0 + c1)/2 relative to c0: where the certificate's second pass
+    # looks for the free point (certify.py)
+    x_chord: torch.Tensor | None = None
 
     def __len__(self) -> int:
         return self.W.shape[0]
@@ -213,7 +219,8 @@ class LPBlocks:
         pick = lambda t: t[index]  # noqa: E731
         return LPBlocks(pick(self.W), pick(self.w0), pick(self.G), pick(self.lam_upper), self.widths,
                         pick(self.rows), pick(self.rows_lo), pick(self.rows_hi),
-                        pick(self.kin_axes), pick(self.kin_lo), pick(self.kin_hi))
+                        pick(self.kin_axes), pick(self.kin_lo), pick(self.kin_hi), self.point_stance,
+                        None if self.x_chord is None else pick(self.x_chord))
 
     def kinematics_empty(self, tol_m: float = 1e-9) -> torch.Tensor:
         """(N,) bool: no free point x satisfies the kinematic rows alone, so the LP is INFEASIBLE.
@@ -242,19 +249,22 @@ class LPBlocks:
             empty |= bounded & (gap > radius.sum(-1) + tol_m).any(1)
         return empty
 
-    def residual(self, x: torch.Tensor, lam: torch.Tensor):
-        """How far (x (N,3), λ (N,K,c)) is from satisfying the LP, after clipping both to their bounds.
+    def residual(self, x: torch.Tensor, lam: torch.Tensor, index: torch.Tensor | None = None):
+        """How far (x (M,3), λ (M,K,c)) is from satisfying the LP of the cases ``index`` (all when
+        None), after clipping both to their bounds.
 
         Returns the larger of the equality residual and the violation of the geometric rows
-        (N,), and the clipped x and λ. NaN inputs give a NaN residual.
+        (M,), and the clipped x and λ. NaN inputs give a NaN residual.
         """
+        pick = (lambda t: t) if index is None else (lambda t: t[index])  # noqa: E731
+        W, w0, G, rows = pick(self.W), pick(self.w0), pick(self.G), pick(self.rows)
         xc = x.clamp(-X_BOUND_M, X_BOUND_M)
-        lc = torch.minimum(lam.clamp_min(0.0), self.lam_upper)
-        eq = (self.W @ xc[:, None, :, None])[..., 0] + self.w0 - (self.G @ lc[..., None])[..., 0]
+        lc = torch.minimum(lam.clamp_min(0.0), pick(self.lam_upper))
+        eq = (W @ xc[:, None, :, None])[..., 0] + w0 - (G @ lc[..., None])[..., 0]
         eq_res = eq.abs().flatten(1).amax(1)
-        if self.rows.shape[1]:
-            cx = (self.rows @ xc[..., None])[..., 0]
-            in_res = torch.maximum(self.rows_lo - cx, cx - self.rows_hi).amax(1)
+        if rows.shape[1]:
+            cx = (rows @ xc[..., None])[..., 0]
+            in_res = torch.maximum(pick(self.rows_lo) - cx, cx - pick(self.rows_hi)).amax(1)
         else:
             in_res = torch.zeros_like(eq_res)
         return torch.maximum(eq_res, in_res), xc, lc
@@ -388,7 +398,8 @@ def build_blocks(tr: Transition, cfg: FeasibilityConfig) -> LPBlocks:
         kin_axes.append(boxes[st][2] if st in boxes else heading_axes(tr.yaw[st]))
     return LPBlocks(W, w0, G, lam_upper, tuple(gens[st].shape[-1] for st in w_stance),
                     torch.cat(rows, 1), torch.cat(lows, 1), torch.cat(ups, 1),
-                    torch.stack(kin_axes, 1), torch.stack(kin_lo, 1), torch.stack(kin_hi, 1))
+                    torch.stack(kin_axes, 1), torch.stack(kin_lo, 1), torch.stack(kin_hi, 1), tuple(w_stance),
+                    (tr.points[:, 0] + tr.points[:, -1]) / 2)
 
 
 def assemble(tr: Transition, cfg: FeasibilityConfig) -> LPBatch:

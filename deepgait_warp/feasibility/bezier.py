@@ -25,10 +25,13 @@ FREE_INDEX = 2
 
 def bernstein(n: int, s: torch.Tensor) -> torch.Tensor:
     """(..., n+1) Bernstein basis of degree n at s (...)."""
-    i = torch.arange(n + 1, dtype=s.dtype, device=s.device)
     binom = torch.tensor([math.comb(n, k) for k in range(n + 1)], dtype=s.dtype, device=s.device)
     s = s[..., None]
-    return binom * s**i * (1 - s) ** (n - i)
+    ones = torch.ones_like(s)
+    # s^i and (1 − s)^(n − i) by running products (a tensor pow per call was the slow part)
+    s_pow = torch.cat([ones, s.expand(*s.shape[:-1], n)], -1).cumprod(-1)
+    t_pow = torch.cat([ones, (1 - s).expand(*s.shape[:-1], n)], -1).cumprod(-1).flip(-1)
+    return binom * s_pow * t_pow
 
 
 def bernstein_dd(n: int, s: torch.Tensor) -> torch.Tensor:

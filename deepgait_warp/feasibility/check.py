@@ -27,13 +27,15 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import torch
 
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.feasibility import assembly
-from deepgait_warp.feasibility.certify import certify
+from deepgait_warp.feasibility.certify import CERTIFY_PASSES, certify
 from deepgait_warp.feasibility.config import FeasibilityConfig
 from deepgait_warp.feasibility.solve import solve_batch
 from deepgait_warp.phases import SupportPhase
@@ -90,7 +92,7 @@ def _check(prev: SupportPhase, nxt: SupportPhase, mu, cfg: FeasibilityConfig) ->
     point = torch.full((N, 3), float("nan"), dtype=torch.float64)
     counts = {"total": N, "prefiltered": 0, "screened": 0, "certified": 0, "unproven_infeasible": 0}
     if N:
-        _run(prev, nxt, mu_t, cfg, status, point, counts)
+        _run_chunks(prev, nxt, mu_t, cfg, status, point, counts)
     for code, name in STATUS_NAMES.items():
         counts[name.lower()] = int((status == code).sum())
     feasible = status == FEASIBLE
@@ -111,6 +113,44 @@ def _single_torch_thread():
         torch.set_num_threads(before)
 
 
+# Cases per worker below which splitting the batch costs more than it saves.
+CHUNK_MIN_CASES = 256
+
+
+@functools.cache
+def _workers(threads: int) -> ThreadPoolExecutor:
+    """One team of chunk workers per size, kept for the process."""
+    return ThreadPoolExecutor(threads, thread_name_prefix="feasibility")
+
+
+def _run_chunks(prev, nxt, mu_t, cfg, status, point, counts) -> None:
+    """``_run`` on ``cfg.num_threads`` contiguous chunks at once, each with one solver thread.
+
+    torch's batched kernels and proxsuite's solves both release the GIL, and every case is
+    decided on its own, so chunks give the verdicts of one pass while both stages use every
+    core (torch's own intra-op threads only add sync cost on these small ops).
+    """
+    N = len(prev)
+    chunks = min(cfg.num_threads, N // CHUNK_MIN_CASES)
+    if chunks <= 1:
+        _run(prev, nxt, mu_t, cfg, status, point, counts)
+        return
+    one_thread = dataclasses.replace(cfg, num_threads=1)
+    bounds_ = [round(i * N / chunks) for i in range(chunks + 1)]
+    parts = [slice(a, b) for a, b in zip(bounds_[:-1], bounds_[1:])]
+    part_counts = [dict.fromkeys(counts, 0) for _ in parts]
+
+    def run(i):
+        sl = parts[i]
+        with _single_torch_thread():
+            _run(prev.select(sl), nxt.select(sl), mu_t[sl], one_thread, status[sl], point[sl], part_counts[i])
+
+    list(_workers(chunks).map(run, range(chunks)))
+    for part in part_counts:
+        for key in ("prefiltered", "screened", "certified", "unproven_infeasible"):
+            counts[key] += part.get(key, 0)
+
+
 def _run(prev, nxt, mu_t, cfg, status, point, counts) -> None:
     tr = assembly.make_transition(prev, nxt, mu_t, cfg)
     pre = _prefilter(prev, nxt, cfg)
@@ -124,13 +164,18 @@ def _run(prev, nxt, mu_t, cfg, status, point, counts) -> None:
         counts["prefiltered"] += int(empty.sum())
         keep = torch.nonzero(~empty).squeeze(-1)
         todo, blocks = todo[keep], blocks.select(keep)
+    # the certificate's later passes run after the continuous screen, which settles most of the
+    # cases the first pass leaves (they are infeasible) with a smaller LP
+    first, later = CERTIFY_PASSES[:1], CERTIFY_PASSES[1:]
     if cfg.certificate_fast_path:
-        todo, blocks = _certify_stage(tr, todo, blocks, cfg, status, point, counts)
+        todo, blocks = _certify_stage(tr, todo, blocks, cfg, status, point, counts, first)
     if cfg.mode == "continuous" and cfg.screen_samples_per_phase > 0 and todo.numel():
         proven = _proven_infeasible_in_discrete(tr.select(todo), cfg)
         counts["screened"] = int(proven.sum())
         keep = torch.nonzero(~proven).squeeze(-1)
         todo, blocks = todo[keep], blocks.select(keep)
+    if cfg.certificate_fast_path and later and todo.numel():
+        todo, blocks = _certify_stage(tr, todo, blocks, cfg, status, point, counts, later)
     unproven = torch.zeros(len(prev), dtype=torch.bool)
     _lp_stage(tr, todo, blocks, cfg, status, point, unproven)
     counts["unproven_infeasible"] = int(unproven.sum())
@@ -147,17 +192,17 @@ def _proven_infeasible_in_discrete(tr: assembly.Transition, cfg: FeasibilityConf
     unproven = torch.zeros(m, dtype=torch.bool)
     point = torch.empty(m, 3, dtype=torch.float64)
     todo, blocks = torch.arange(m), assembly.build_blocks(tr, screen_cfg)
-    if cfg.certificate_fast_path:
-        todo, blocks = _certify_stage(tr, todo, blocks, screen_cfg, status, point, {})
+    if cfg.certificate_fast_path:  # one pass: what it leaves is mostly infeasible, the LP's to prove
+        todo, blocks = _certify_stage(tr, todo, blocks, screen_cfg, status, point, {}, CERTIFY_PASSES[:1])
     _lp_stage(tr, todo, blocks, screen_cfg, status, point, unproven)
     return (status == INFEASIBLE) & ~unproven
 
 
-def _certify_stage(tr, todo, blocks, cfg, status, point, counts):
-    """FEASIBLE by certificate (certify.py) where one re-verifies; returns the cases left
-    (indices into ``tr``) and their blocks."""
-    ok, xc = certify(blocks, cfg.verify_tol)
-    counts["certified"] = int(ok.sum())
+def _certify_stage(tr, todo, blocks, cfg, status, point, counts, passes):
+    """FEASIBLE by certificate (certify.py, from ``passes``) where one re-verifies; returns the
+    cases left (indices into ``tr``) and their blocks."""
+    ok, xc = certify(blocks, cfg.verify_tol, passes=passes)
+    counts["certified"] = counts.get("certified", 0) + int(ok.sum())
     status[todo[ok]] = FEASIBLE
     point[todo[ok]] = xc[ok] + tr.origin[todo[ok]]
     rest = torch.nonzero(~ok).squeeze(-1)
