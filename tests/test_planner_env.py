@@ -222,3 +222,19 @@ def test_an_unknown_start_stance_is_named():
 
     with pytest.raises(UserInputError, match="start_stance.*'wide'.*default.*hfe"):
         default_config(episode={"start_stance": "wide"})
+
+
+def test_the_lp_table_sets_the_transition_check_and_evaluation_uses_the_sound_default():
+    """[lp] in a planner config reaches the env's transition check; evaluation measures every policy
+    with the default (continuous) LP, whatever LP it trained with."""
+    from deepgait_warp.errors import UserInputError
+    from deepgait_warp.feasibility import FeasibilityConfig
+    from deepgait_warp.planner.evaluate import env_config_for
+
+    assert FeasibilityConfig().mode == "continuous"
+    env = make(4, feasibility="lp", lp={"mode": "discrete", "samples_per_phase": 5})
+    assert env.transition.lp_config.mode == "discrete" and env.transition.lp_config.samples_per_phase == 5
+    meta = {"env_config": {"terrain": "flat_world", "lp": {"mode": "discrete"}}}
+    assert env_config_for(meta, "flat_world", 4, 0).lp.mode == "continuous"
+    with pytest.raises(UserInputError, match="lp.mode.*'exact'.*continuous.*discrete|lp.mode.*'exact'.*discrete"):
+        default_config(lp={"mode": "exact"})

@@ -10,9 +10,10 @@ from deepgait_warp.robot.anymal_b import ANYMAL_B
 
 @dataclass
 class FeasibilityConfig:
-    # "discrete": wrench/kinematics at sampled instants (fast, as CROC's default entry point);
-    # "continuous": at every Bézier control point of each piece (holds for all t, slower).
-    mode: str = field(default="discrete", metadata=bounds(choices=("discrete", "continuous")))
+    # "continuous" (default): wrench and kinematics at every Bézier control point of each piece, so
+    # they hold at every instant; "discrete": at sampled instants only (faster, may accept motions
+    # that leave the cone between samples). docs/feasibility.md, "Discrete or continuous by default".
+    mode: str = field(default="continuous", metadata=bounds(choices=("discrete", "continuous")))
     # Discrete mode: instants per contact phase, both ends included (the switch is shared).
     samples_per_phase: int = field(default=3, metadata=bounds(2, 20))
     # Continuous mode: first decide every case in discrete mode at this density; a proven

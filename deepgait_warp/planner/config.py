@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 from deepgait_warp.config import bounds
 from deepgait_warp.errors import UserInputError
+from deepgait_warp.feasibility.config import FeasibilityConfig
 from deepgait_warp.robot.reach import STANCE_NAMES
 
 
@@ -132,6 +133,8 @@ class PlannerEnvConfig:
     friction: float = field(default=0.7, metadata=bounds(0.05, 2.0))
     # "lp": the CROC-style LP of deepgait_warp.feasibility; "static": a quasi-static stand-in (planner/static_check.py).
     feasibility: str = field(default="lp", metadata=bounds(choices=("lp", "static")))
+    # The LP's settings (table [lp]); evaluation always measures with the defaults (sound, continuous).
+    lp: FeasibilityConfig = field(default_factory=FeasibilityConfig)
     heightmap_clip_m: float = field(default=1.0, metadata=bounds(0.1, 10.0))
     goal_distance_clip_m: float = field(default=5.0, metadata=bounds(0.1, 100.0))
     action: ActionConfig = field(default_factory=ActionConfig)

@@ -43,7 +43,7 @@ class PlannerEnv(VecEnv):
 
             view = TerrainView(load_terrain(cfg.terrain, cfg.terrain_seed), device=cfg.device)
         self.view = view
-        real_check = TransitionCheck(cfg.feasibility, cfg.friction)
+        real_check = TransitionCheck(cfg.feasibility, cfg.friction, cfg.lp)
         self.transition = transition if transition is not None else real_check
         # Starts must be able to stand still under the real check, also when a test injects
         # its own transition rule.
