@@ -21,9 +21,10 @@ inverse per distinct B_k, batched in torch).
               solved for again — a cheap active-set heuristic.
 
 ``CERTIFY_PASSES`` runs these rounds from more than one (x_ref, ρ): first near the start CoM,
-then, for the cases still open, pulled harder towards the chord midpoint (c0 + c1)/2
-(LPBlocks.x_chord). The second pass finds the points of motions whose feasible free points lie
-far from the start, which continuous mode's control-point rows make common.
+then, for the cases still open, held closer to it (ρ = 10), then pulled towards the chord
+midpoint (c0 + c1)/2 (LPBlocks.x_chord). The later passes find the points of motions whose
+feasible free points lie far from the minimum-norm one, which continuous mode's control-point
+rows make common; each pass certifies cases the others miss.
 
 It works on the LP's block form (assembly.LPBlocks): the dense matrices are laid out only for
 the cases it does not certify. A case is certified FEASIBLE as soon as its point passes
@@ -43,7 +44,7 @@ from deepgait_warp.feasibility.assembly import LPBlocks
 
 CERTIFY_ROUNDS = 5
 # (share of the chord midpoint in x_ref, ρ: weight of |x − x_ref|² against the weights' norm)
-CERTIFY_PASSES = ((0.0, 10.0), (1.0, 30.0))
+CERTIFY_PASSES = ((0.0, 1.0), (0.0, 10.0), (1.0, 30.0))
 _REG = 1e-10
 
 
