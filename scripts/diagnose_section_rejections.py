@@ -2,7 +2,8 @@
 """Why a planner's proposals are refused on a terrain section: leg reach, CoM box, or dynamics.
 
     python scripts/diagnose_section_rejections.py --terrain temple_ascent --section stairs_down
-                                                  [--envs 128] [--steps 30] [--seed 7] [--policy P]
+                                                  [--envs 128] [--steps 30] [--seed 7]
+                                                  [--policy P | --baseline "heightmap crawl"]
 
 Rolls the policy out (deterministic actions) in the section's episodes (planner/sections.py;
 finished episodes restart) and classifies every proposal the LP refuses:
@@ -12,7 +13,8 @@ finished episodes restart) and classifies every proposal the LP refuses:
   kinematic rows alone refused it;
 * dynamics_decided: still infeasible without box and reach check (cones, timing).
 
-reach_ball overlaps the other two. Prints one JSON object.
+reach_ball overlaps the other two. ``--baseline`` rolls out one of the section table's baselines
+(planner/baselines.py) on the same episodes instead. Prints one JSON object.
 """
 
 import argparse
@@ -26,6 +28,7 @@ from deepgait_warp.errors import UserInputError
 from deepgait_warp.feasibility import FeasibilityConfig, check_transitions
 from deepgait_warp.feasibility.bench import unbounded_com_box
 from deepgait_warp.planner.actions import decode_actions
+from deepgait_warp.planner.baselines import baseline_policies
 from deepgait_warp.planner.env import PlannerEnv
 from deepgait_warp.planner.evaluate import SECTION_EVAL_SEED, env_config_for
 from deepgait_warp.planner.policy import load_planner_policy, resolve_policy
@@ -47,6 +50,7 @@ def main() -> int:
     parser.add_argument("--steps", type=int_at_least(1), default=30)
     parser.add_argument("--seed", type=int_at_least(0), default=SECTION_EVAL_SEED)
     parser.add_argument("--policy", default=None)
+    parser.add_argument("--baseline", default=None, help="a baseline of the section table instead of the policy")
     args = parser.parse_args()
     if args.section == "all":
         parser.error("--section: one section at a time (its name), not 'all'")
@@ -56,6 +60,12 @@ def main() -> int:
             cfg = env_config_for(policy.meta, args.terrain, args.envs, args.seed)
             (section,) = select_sections(load_terrain(cfg.terrain, cfg.terrain_seed), args.section)
             env = PlannerEnv(cfg, section=section)
+            if args.baseline is not None:
+                baselines = baseline_policies(cfg.action, env.max_episode_length, cfg.episode.gap_depth_m)
+                if args.baseline not in baselines:
+                    raise UserInputError(f"--baseline: {args.baseline!r} is not a baseline; expected one of "
+                                         + ", ".join(repr(b) for b in baselines))
+                policy = baselines[args.baseline]
     except UserInputError as exc:
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
     counts = {"proposals": 0, "refused": 0, "reach_ball": 0, "box_decided": 0, "dynamics_decided": 0}
@@ -76,7 +86,8 @@ def main() -> int:
             counts["box_decided"] += int((free & ~ball).sum())
             counts["dynamics_decided"] += int((~free).sum())
         obs, _, _, _ = env.step(actions)
-    print(json.dumps({"terrain": args.terrain, "section": args.section, "seed": args.seed, **counts}))
+    print(json.dumps({"terrain": args.terrain, "section": args.section, "seed": args.seed,
+                      "policy": args.baseline or "policy", **counts}))
     return 0
 
 

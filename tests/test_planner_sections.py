@@ -114,7 +114,7 @@ def test_section_table_as_json_on_a_held_out_seed(capsys):
                  "--feasibility", "static", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["seed"] == SECTION_EVAL_SEED != result["training_seed"] == 0
-    assert [r["policy"] for r in result["rows"]] == ["policy", "zero actions", "scripted crawl"]
+    assert [r["policy"] for r in result["rows"]] == ["policy", "zero actions", "scripted crawl", "heightmap crawl"]
     for row in result["rows"]:
         assert row["section"] == "flat" and row["episodes"] == 4
         ends = row["esr"] + row["infeasible_rate"] + row["solver_failed_rate"] + row["time_out_rate"]
@@ -193,3 +193,47 @@ def test_evaluation_keeps_the_default_phase_budget_whatever_the_training_used():
     cfg = env_config_for({"env_config": to_dict(trained)}, "temple_ascent", 4, 0)
     assert cfg.episode.max_phases == default_config("temple_ascent").episode.max_phases
     assert cfg.episode.section_share == 0.0
+
+
+def _crawl_obs(gap_x_m=None):
+    """One robot, level, LF lifted, goal straight ahead; the ground 0.5 m under the base, with a
+    gap (ground 1 m under the base) over base-frame x in gap_x_m."""
+    from tensordict import TensorDict
+
+    from deepgait_warp.robot.reach import start_stance_feet_xy
+
+    state = torch.zeros(1, 29)
+    state[0, 0:3] = torch.tensor([0.0, 0.0, -1.0])  # gravity in the base frame
+    feet = torch.cat([start_stance_feet_xy("default").float(), torch.full((4, 1), -0.5)], -1)
+    state[0, 6:18] = feet.reshape(12)
+    state[0, 18:22] = torch.tensor([0.0, 1.0, 1.0, 1.0])  # LF in the air
+    state[0, 24:26] = torch.tensor([1.0, 0.0])
+    hmap = torch.full((1, 1, 32, 32), -0.5)
+    centres = (torch.arange(32) - 15.5) * 0.04
+    if gap_x_m is not None:
+        inside = (centres >= gap_x_m[0]) & (centres <= gap_x_m[1])
+        hmap[0, 0, inside, :] = -1.0
+    return TensorDict({"heightmap": hmap, "state": state}, batch_size=[1]), feet, centres
+
+
+def test_the_heightmap_crawl_steps_short_of_a_gap_onto_flat_ground():
+    from deepgait_warp.planner.baselines import LEAD_M, HeightmapCrawl
+    from deepgait_warp.planner.config import ActionConfig
+
+    crawl = HeightmapCrawl(ActionConfig(), max_phases=50, gap_depth_m=0.2)
+    obs, feet, centres = _crawl_obs()
+    nominal = torch.tensor([feet[0, 0] + LEAD_M, feet[0, 1]]) - feet[0, :2]
+    step = crawl.landing_steps(obs, 0, torch.zeros(1, 2))[0]
+    assert (step - nominal).norm() <= 0.02 * 2**0.5 + 1e-6  # flat: the grid step nearest the nominal one
+    # a gap under the nominal foothold (and 8 cm either side): the foot lands on flat ground beside it
+    target_x = float(feet[0, 0] + nominal[0])
+    gap = (target_x - 0.08, target_x + 0.08)
+    obs, _, _ = _crawl_obs(gap)
+    step = crawl.landing_steps(obs, 0, torch.zeros(1, 2))[0]
+    landing_x = float(feet[0, 0] + step[0])
+    cell = int(torch.argmin((centres - landing_x).abs()))
+    for neighbour in (cell - 1, cell, cell + 1):  # the cell and its neighbours are ground, not gap
+        assert not gap[0] <= float(centres[neighbour]) <= gap[1]
+    # the blind crawl would have stepped into it
+    blind = ScriptedCrawl(ActionConfig(), max_phases=50)
+    assert blind.landing_steps(obs, 0, nominal[None])[0].tolist() == nominal.tolist()

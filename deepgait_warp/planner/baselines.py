@@ -14,6 +14,16 @@ actions go through the same decoding (``planner/actions.py``) and the same trans
   height, attitude and velocity are the zero (neutral) ones. It reads only the observation
   (contacts, goal direction, phase index), never the heightmap: a lower bound that walks, not a
   terrain-aware planner.
+* ``HeightmapCrawl``: the same lift order, with each landing searched on the observed heightmap
+  (the model-based baseline). Its nominal foothold keeps the stance's shape: the foot's place in
+  the robot's default stance around the base, ``LEAD_M`` ahead towards the goal (a crawl that
+  steps a fixed length from each foot's last position stretches or squeezes its stance out of
+  the legs' boxes once one foot has to shorten a step). Among the steps of a 4 cm grid within the
+  action's step ranges it takes the one nearest that foothold whose cell and its eight
+  neighbours are flat (within ``FLAT_TOLERANCE_M``, the start sampler's rule), not over a gap
+  (ground no more than ``gap_depth_m`` below the foot's current ground) and no more than
+  ``MAX_STEP_UP_M`` above it; where none qualifies, the nominal one. Base, timing and attitude
+  as the crawl's.
 """
 
 from __future__ import annotations
@@ -22,11 +32,19 @@ import torch
 
 from deepgait_warp.planner.actions import action_dim, action_names, normalised_action, num_contact_logits
 from deepgait_warp.planner.config import ActionConfig
+from deepgait_warp.planner.episodes import FLAT_TOLERANCE_M
+from deepgait_warp.robot.reach import start_stance_feet_xy
 
 # Legs in state order LF, RF, LH, RH; the crawl lifts LH, LF, RH, RF (the static walk's order).
 CRAWL_ORDER = (2, 0, 3, 1)
 # How far a landing foot steps towards the goal (m), before clipping to the action's step ranges.
 CRAWL_STEP_M = 0.25
+# The heightmap crawl's search: candidate steps on a grid of this pitch (the map's cell size),
+# and the largest rise onto a foothold it accepts.
+SEARCH_PITCH_M = 0.04
+MAX_STEP_UP_M = 0.2
+# How far ahead of its default-stance place (towards the goal) the heightmap crawl sets a foot down.
+LEAD_M = 0.12
 
 
 def zero_actions(action_cfg: ActionConfig):
@@ -44,6 +62,10 @@ class ScriptedCrawl:
         self.names = action_names(action_cfg)
         self.k = num_contact_logits(action_cfg)
 
+    def landing_steps(self, obs, leg: int, nominal_xy: torch.Tensor) -> torch.Tensor:
+        """(N,2) step (base yaw frame, m) of a landing ``leg``; the blind crawl takes the nominal one."""
+        return nominal_xy
+
     def __call__(self, obs) -> torch.Tensor:
         state = obs["state"]
         n = state.shape[0]
@@ -59,17 +81,71 @@ class ScriptedCrawl:
         # Land: all four feet; the swinging foot steps towards the goal.
         land = ~four
         a[land, 0] = 1.0
-        step_x = normalised_action(CRAWL_STEP_M * goal_dir[:, 0], cfg.foot_step_x_range_m)
-        step_y = normalised_action(CRAWL_STEP_M * goal_dir[:, 1], cfg.foot_step_y_range_m)
+        nominal = CRAWL_STEP_M * goal_dir
         for i, leg_name in enumerate(("LF", "RF", "LH", "RH")):
             rows = land & ~contacts[:, i]
-            a[rows, self.names.index(f"{leg_name}_step_x")] = step_x[rows]
-            a[rows, self.names.index(f"{leg_name}_step_y")] = step_y[rows]
+            if not bool(rows.any()):
+                continue
+            step = self.landing_steps(obs, i, nominal)
+            a[rows, self.names.index(f"{leg_name}_step_x")] = normalised_action(step[rows, 0], cfg.foot_step_x_range_m)
+            a[rows, self.names.index(f"{leg_name}_step_y")] = normalised_action(step[rows, 1], cfg.foot_step_y_range_m)
         # The rest stay 0: the neutral base, no turn, mid-range height and timing, zero velocity
         # (the velocity ranges are symmetric), no roll or pitch.
         return a
 
 
-def baseline_policies(action_cfg: ActionConfig, max_phases: int) -> dict[str, object]:
+def _yaw_frame_from_base(state: torch.Tensor, vectors_b: torch.Tensor) -> torch.Tensor:
+    """Base-frame vectors (N,K,3) in the base yaw frame, the heightmap's: R_rp·v, with roll and
+    pitch read from the observed gravity direction g_B = (sin p, −cos p sin r, −cos p cos r)."""
+    g = state[:, 0:3]
+    pitch = torch.asin(g[:, 0].clamp(-1.0, 1.0))
+    roll = torch.atan2(-g[:, 1], -g[:, 2])
+    cp, sp, cr, sr = pitch.cos(), pitch.sin(), roll.cos(), roll.sin()
+    zero = torch.zeros_like(cp)
+    r_rp = torch.stack([torch.stack([cp, sp * sr, sp * cr], -1), torch.stack([zero, cr, -sr], -1),
+                        torch.stack([-sp, cp * sr, cp * cr], -1)], -2)  # Ry(pitch) Rx(roll)
+    return torch.einsum("nij,nkj->nki", r_rp, vectors_b)
+
+
+class HeightmapCrawl(ScriptedCrawl):
+    def __init__(self, action_cfg: ActionConfig, max_phases: int, gap_depth_m: float, map_resolution_m: float = 0.04):
+        super().__init__(action_cfg, max_phases)
+        self.gap_depth_m = gap_depth_m
+        self.res = map_resolution_m
+        xs = torch.arange(action_cfg.foot_step_x_range_m[0], action_cfg.foot_step_x_range_m[1] + 1e-6, SEARCH_PITCH_M)
+        ys = torch.arange(action_cfg.foot_step_y_range_m[0], action_cfg.foot_step_y_range_m[1] + 1e-6, SEARCH_PITCH_M)
+        self.candidates = torch.cartesian_prod(xs, ys)  # (C,2) steps in the base yaw frame
+        self.stance_xy = start_stance_feet_xy("default").float()  # (4,2) feet around the base
+
+    def landing_steps(self, obs, leg: int, nominal_xy: torch.Tensor) -> torch.Tensor:
+        hmap = obs["heightmap"][:, 0]  # (N,S,S) ground minus base height, i along x, j along y
+        n, size = hmap.shape[0], hmap.shape[-1]
+        feet_y = _yaw_frame_from_base(obs["state"], obs["state"][:, 6:18].reshape(n, 4, 3))
+        foot = feet_y[:, leg]  # (N,3) relative to the base, yaw frame
+        goal_dir = obs["state"][:, 24:26]
+        nominal_xy = self.stance_xy[leg] + LEAD_M * goal_dir - foot[:, :2]  # the step there
+        target = foot[:, None, :2] + self.candidates[None]  # (N,C,2)
+        centre = (size - 1) / 2
+        idx = torch.round(target / self.res + centre).long()  # (N,C,2) map cells
+        inside = ((idx >= 1) & (idx <= size - 2)).all(-1)
+        idx = idx.clamp(1, size - 2)
+        rows = torch.arange(n)[:, None, None]
+        di = torch.tensor([-1, -1, -1, 0, 0, 0, 1, 1, 1])
+        dj = torch.tensor([-1, 0, 1, -1, 0, 1, -1, 0, 1])
+        patch = hmap[rows, idx[..., 0:1] + di, idx[..., 1:2] + dj]  # (N,C,9), the cell is patch[..., 4]
+        ground = patch[..., 4]
+        foot_ground = foot[:, 2:3]  # the foot stands on its ground
+        good = (inside & ((patch - ground[..., None]).abs().amax(-1) <= FLAT_TOLERANCE_M)
+                & (ground >= foot_ground - self.gap_depth_m) & (ground <= foot_ground + MAX_STEP_UP_M))
+        miss = (self.candidates[None] - nominal_xy[:, None]).norm(dim=-1)  # (N,C)
+        miss = torch.where(good, miss, torch.full_like(miss, float("inf")))
+        best = miss.argmin(1)
+        chosen = self.candidates[best]
+        return torch.where(torch.isfinite(miss.min(1).values)[:, None], chosen, nominal_xy.clamp(
+            self.candidates.amin(0), self.candidates.amax(0)))
+
+
+def baseline_policies(action_cfg: ActionConfig, max_phases: int, gap_depth_m: float) -> dict[str, object]:
     """Name -> policy callable, in the order they appear in the section table."""
-    return {"zero actions": zero_actions(action_cfg), "scripted crawl": ScriptedCrawl(action_cfg, max_phases)}
+    return {"zero actions": zero_actions(action_cfg), "scripted crawl": ScriptedCrawl(action_cfg, max_phases),
+            "heightmap crawl": HeightmapCrawl(action_cfg, max_phases, gap_depth_m)}

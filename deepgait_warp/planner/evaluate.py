@@ -137,7 +137,7 @@ def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choi
                              episode=dict(to_dict(ep), max_phases=budget))
         policies = {"policy": policy}
         if baselines:
-            policies |= baseline_policies(cfg.action, budget)
+            policies |= baseline_policies(cfg.action, budget, cfg.episode.gap_depth_m)
         for name, pol in policies.items():
             env = PlannerEnv(cfg, view=view, section=section)
             result = evaluate_policy(pol, cfg, env)
