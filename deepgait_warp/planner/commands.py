@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
 
@@ -75,6 +76,12 @@ def register_eval(subparsers) -> None:
                        help="episodes that cross this section of the terrain (start before it, goal beyond it); "
                             "the zero-action and scripted-crawl baselines run on the same episodes")
     which.add_argument("--sections", choices=("all",), default=None, help="every section of the terrain, one table")
+    which.add_argument("--course", action="store_true",
+                       help="whole courses from the start region to the goal region through waypoints "
+                            "(--episodes courses); the share completed and where the others failed")
+    p.add_argument("--spacing", type=float, default=None,
+                   help="with --course: metres between waypoints (default 1.5)")
+    p.add_argument("--plot", default=None, help="with --course: a bar chart of where the courses end (.png)")
     p.add_argument("--no-baselines", action="store_true", help="with --section/--sections: the policy only")
     p.add_argument("--feasibility", choices=("lp", "static"), default="lp",
                    help="transition check to evaluate under (default: the LP)")
@@ -134,6 +141,10 @@ def _policy_and_config(args, num_envs: int):
 def cmd_eval(args) -> int:
     from deepgait_warp.planner.evaluate import evaluate_policy, format_report
 
+    if (args.spacing is not None or args.plot is not None) and not args.course:
+        raise UserInputError("--spacing/--plot: only with --course")
+    if args.course:
+        return _cmd_eval_course(args)
     section = args.section or args.sections
     if section is not None:
         return _cmd_eval_sections(args, section)
@@ -160,6 +171,30 @@ def _cmd_eval_sections(args, section: str) -> int:
                                    feasibility=args.feasibility, baselines=not args.no_baselines)
     result["policy_path"] = str(path)
     print(json.dumps(result, indent=2) if args.json else format_section_table(result, path))
+    return 0
+
+
+def _cmd_eval_course(args) -> int:
+    from deepgait_warp.planner.course import (DEFAULT_SPACING_M, course_axis, format_course_report,
+                                              plot_course_failures, run_courses)
+    from deepgait_warp.planner.evaluate import SECTION_EVAL_SEED
+
+    if args.no_baselines:
+        raise UserInputError("--no-baselines: courses have no baselines; expected it with --section or --sections")
+    if args.plot is not None and Path(args.plot).suffix.lower() != ".png":
+        raise UserInputError(f"--plot: {args.plot!r} must end in .png")
+    course_axis(args.terrain)  # a terrain without a course fails before any work
+    args.seed = SECTION_EVAL_SEED if args.seed is None else args.seed
+    spacing = DEFAULT_SPACING_M if args.spacing is None else args.spacing
+    with quiet_stdout(args.json):
+        path, policy, cfg = _policy_and_config(args, args.episodes)
+        cfg = dataclasses.replace(cfg, episode=dataclasses.replace(cfg.episode, start_region="start", goal_region=""))
+        result = run_courses(policy, cfg, spacing)
+    result["policy"] = str(path)
+    if args.plot is not None:
+        plot_course_failures(result, args.plot)
+        result["plot"] = args.plot
+    print(json.dumps(result, indent=2) if args.json else format_course_report(result, path))
     return 0
 
 

@@ -27,6 +27,7 @@ from deepgait_warp.planner.config import PlannerEnvConfig
 from deepgait_warp.planner.episodes import EpisodeSampler
 from deepgait_warp.planner.observations import build_observations, state_vector
 from deepgait_warp.planner.rewards import compute_rewards, foothold_terms
+from deepgait_warp.planner.state import PhaseBatch
 from deepgait_warp.planner.transition import TransitionCheck
 from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE, SOLVER_FAILED
 
@@ -126,6 +127,16 @@ class PlannerEnv(VecEnv):
         self.phase.set_rows(idx, phase)
         self.goal[idx] = goal
         self.episode_length_buf[idx] = 0
+
+    def continue_from(self, idx: torch.Tensor, phase: PhaseBatch | None, goal: torch.Tensor) -> None:
+        """Environments ``idx`` go on from ``phase`` (len(idx) rows; None: their current one) towards
+        new goals (len(idx),3) with a fresh phase budget: an episode that continues instead of
+        resetting (whole courses, ``planner/course.py``)."""
+        if phase is not None:
+            self.phase.set_rows(idx, phase)
+        self.goal[idx] = goal.to(self.goal)
+        self.episode_length_buf[idx] = 0
+        self._obs = self._observe()
 
     def reset(self) -> TensorDict:
         self.reset_envs(torch.arange(self.num_envs, device=self.device))

@@ -1,0 +1,182 @@
+"""Whole courses: from a terrain's start region to its goal region through successive waypoints.
+
+A course terrain (one with a ``course_axis`` in ``planner.config.TERRAIN_DEFAULTS``: Temple-Ascent)
+is walked along its axis from a standing start in its ``start`` region to its ``goal`` region.
+Each robot's waypoints are the standing poses (``Terrain.sample_standing_poses``) nearest to
+points every ``spacing_m`` along the axis, on the start's line across it, so every waypoint is a
+place the robot can stand; the last one lies at the middle of the goal region. ``spacing_m``
+(1.5 m) lies within the goal distances the planners train on (1-2 m); where no pose stands near
+a point (Temple-Ascent's gap field has none between its gaps) the nearest one may lie up to
+~0.9 m off it, so two waypoints can be up to ~2.4 m apart there.
+
+A robot has the usual phase budget (``episode.max_phases``) per waypoint; reaching one (within
+the success radius) hands it the next, with no reset (``PlannerEnv.continue_from``). A course
+fails at its first refused proposal or exhausted budget. Where it failed is named by the next
+section not yet crossed: the first section (``planner.sections.course_sections``) whose exit edge
+lies ahead of the base, so a robot that stops on the landing before the gaps failed "at the
+gaps"; beyond the last exit it is the goal landing (``GOAL_LANDING``).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import torch
+
+from deepgait_warp.errors import UserInputError
+from deepgait_warp.planner.config import TERRAIN_DEFAULTS, PlannerEnvConfig
+from deepgait_warp.planner.state import PhaseBatch
+from deepgait_warp.transition_status import INFEASIBLE, SOLVER_FAILED
+
+DEFAULT_SPACING_M = 1.5
+GOAL_LANDING = "goal landing"
+# Candidate standing poses searched for the waypoints.
+POOL_SIZE = 8192
+POOL_SEED_OFFSET = 104_729
+
+
+def course_axis(terrain_name: str) -> int:
+    """0 (x) or 1 (y): the axis the terrain's course runs along; a terrain without one is refused."""
+    axis = TERRAIN_DEFAULTS.get(terrain_name, {}).get("episode", {}).get("course_axis", "")
+    if axis not in ("x", "y"):
+        courses = [name for name, d in TERRAIN_DEFAULTS.items() if d.get("episode", {}).get("course_axis")]
+        raise UserInputError(f"--course: {terrain_name!r} has no course (start region to goal region); "
+                             f"expected one of {', '.join(courses)}")
+    return "xy".index(axis)
+
+
+def _region_centre_m(view, region: str, axis: int) -> float:
+    rects = view.regions.get(region)
+    if not rects:
+        raise UserInputError(f"--course: the terrain has no {region!r} region")
+    lo = min(min(r[axis], r[axis + 2]) for r in rects)
+    hi = max(max(r[axis], r[axis + 2]) for r in rects)
+    return 0.5 * (lo + hi)
+
+
+def course_waypoints(view, starts: torch.Tensor, axis: int, spacing_m: float, seed: int) -> torch.Tensor:
+    """(N,W,3) waypoints (x, y, ground z) for starts (N,3): standing poses nearest to the points
+    every ``spacing_m`` from each start to the goal region's middle, along ``axis``."""
+    end = _region_centre_m(view, "goal", axis)
+    rng = np.random.default_rng(seed + POOL_SEED_OFFSET)
+    pool = torch.as_tensor(view.standing_poses(rng, POOL_SIZE)[0], dtype=torch.float32)  # (P,3)
+    start_along = float(starts[:, axis].mean())
+    count = max(1, int(np.ceil((end - start_along) / spacing_m)))
+    along = torch.linspace(start_along + (end - start_along) / count, end, count)  # (W,)
+    targets = starts[:, None, :2].repeat(1, count, 1)
+    targets[..., axis] = along
+    nearest = torch.cdist(targets.reshape(-1, 2), pool[:, :2]).argmin(1)
+    return pool[nearest].reshape(starts.shape[0], count, 3)
+
+
+def failure_section(sections, along_m: float, axis: int) -> str:
+    """The name of the next section not yet crossed at ``along_m`` on the course axis."""
+    ahead = [(max(c.entry_m, c.exit_m), s.name) for s in sections for c in s.crossings
+             if c.axis == axis and max(c.entry_m, c.exit_m) > along_m]
+    return min(ahead)[1] if ahead else GOAL_LANDING
+
+
+@torch.no_grad()
+def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACING_M, view=None) -> dict:
+    """``cfg.num_envs`` courses of ``policy`` (deterministic actions) from the start region; returns
+    the share completed, the failures per section and per ending, and each course's record."""
+    from deepgait_warp.planner.env import PlannerEnv
+    from deepgait_warp.planner.sections import course_sections
+
+    if not 0.2 <= spacing_m <= 5.0:
+        raise UserInputError(f"--spacing: {spacing_m} m is out of range; expected 0.2 to 5 m between waypoints")
+    axis = course_axis(cfg.terrain)
+    t0 = time.perf_counter()
+    env = PlannerEnv(cfg, view=view)
+    sections = course_sections(env.view.terrain, "xy"[axis])
+    n = env.num_envs
+    waypoints = course_waypoints(env.view, env.phase.position.cpu(), axis, spacing_m, cfg.seed).to(env.device)
+    num_waypoints = waypoints.shape[1]
+    reached_count = torch.zeros(n, dtype=torch.long, device=env.device)
+    env.continue_from(torch.arange(n, device=env.device), None, waypoints[:, 0])
+    active = torch.ones(n, dtype=torch.bool, device=env.device)
+    completed = torch.zeros_like(active)
+    ending = ["completed"] * n
+    fail_along = torch.full((n,), float("nan"))
+    phases = torch.zeros(n, dtype=torch.long)
+    obs = env.get_observations()
+    budget = num_waypoints * cfg.episode.max_phases + 1
+    for _ in range(budget):
+        if not bool(active.any()):
+            break
+        before = env.phase.position[:, axis].clone()
+        obs, _, dones, _ = env.step(policy(obs))
+        info = env.last_info
+        phases += active.long().cpu()
+        reached = info["reached"] & active
+        failed = dones.bool() & ~info["reached"] & active
+        for i in failed.nonzero().flatten().tolist():
+            status = int(info["status"][i])
+            ending[i] = ("infeasible" if status == INFEASIBLE else "solver failed" if status == SOLVER_FAILED
+                         else "time out")
+            fail_along[i] = float(before[i])
+        active &= ~failed
+        reached_count += reached.long()
+        finished = reached & (reached_count >= num_waypoints)
+        completed |= finished
+        active &= ~finished
+        going_on = (reached & ~finished).nonzero().flatten()
+        if going_on.numel():
+            proposal = info["proposal"]
+            rows = PhaseBatch(**{k: v[going_on] for k, v in proposal.__dict__.items()})
+            env.continue_from(going_on, rows, waypoints[going_on, reached_count[going_on]])
+            obs = env.get_observations()
+    where = [None if completed[i] else failure_section(sections, float(fail_along[i]), axis) for i in range(n)]
+    names = [s.name for s in sorted(sections, key=lambda s: min(min(c.entry_m, c.exit_m) for c in s.crossings))]
+    failures = {name: where.count(name) for name in names + [GOAL_LANDING]}
+    endings = {e: ending.count(e) for e in ("infeasible", "solver failed", "time out") if e in ending}
+    return {
+        "terrain": cfg.terrain, "terrain_seed": cfg.terrain_seed, "seed": cfg.seed, "courses": n,
+        "waypoints": num_waypoints, "spacing_m": spacing_m, "phase_budget_per_waypoint": cfg.episode.max_phases,
+        "completed_rate": float(completed.float().mean()),
+        "failures_by_section": failures, "endings": endings,
+        "mean_waypoints_reached": float(reached_count.float().mean()),
+        "mean_phases_completed": (float(phases[completed.cpu()].float().mean()) if bool(completed.any()) else None),
+        "wall_s": time.perf_counter() - t0,
+    }
+
+
+def format_course_report(result: dict, policy_path) -> str:
+    lines = [f"planner courses on {result['terrain']} (terrain seed {result['terrain_seed']}, seed {result['seed']}): "
+             f"{result['courses']} courses, {result['waypoints']} waypoints {result['spacing_m']} m apart, "
+             f"{result['phase_budget_per_waypoint']} phases per waypoint; policy {policy_path}",
+             f"completed: {100 * result['completed_rate']:.1f} %  (waypoints reached per course: "
+             f"{result['mean_waypoints_reached']:.1f} of {result['waypoints']})",
+             "failures by section (the next section not yet crossed):"]
+    for name, count in result["failures_by_section"].items():
+        lines.append(f"  {name:<16} {count:>5}  ({100 * count / max(result['courses'], 1):.1f} %)")
+    lines.append("endings of the failed courses: " + (", ".join(f"{k} {v}" for k, v in result["endings"].items())
+                                                      or "none"))
+    return "\n".join(lines)
+
+
+def plot_course_failures(result: dict, out) -> None:
+    """Bar chart: courses completed and failed per section, written atomically to ``out`` (.png)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from deepgait_warp.io_utils import atomic_path
+
+    names = list(result["failures_by_section"]) + ["completed"]
+    counts = list(result["failures_by_section"].values()) + [round(result["completed_rate"] * result["courses"])]
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    colours = ["tab:red"] * (len(names) - 1) + ["tab:green"]
+    ax.bar(names, counts, color=colours)
+    ax.set_ylabel("courses")
+    ax.set_title(f"{result['terrain']}: where {result['courses']} courses end "
+                 f"({100 * result['completed_rate']:.0f} % completed)")
+    for i, c in enumerate(counts):
+        ax.text(i, c, str(c), ha="center", va="bottom", fontsize=8)
+    ax.tick_params(axis="x", labelrotation=20)
+    fig.tight_layout()
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, format="png", dpi=120)
+    plt.close(fig)

@@ -1,0 +1,80 @@
+"""Whole courses (planner/course.py): waypoints, continuing episodes, where courses fail, the CLI."""
+
+import json
+
+import pytest
+import torch
+
+from deepgait_warp.cli import main
+from deepgait_warp.planner.config import default_config
+from deepgait_warp.planner.course import GOAL_LANDING, course_waypoints, failure_section
+from deepgait_warp.planner.env import PlannerEnv
+from deepgait_warp.planner.sections import course_sections
+from deepgait_warp.planner.terrain_view import TerrainView
+from deepgait_warp.terrain import load_terrain
+
+
+@pytest.fixture(scope="module")
+def temple_view():
+    return TerrainView(load_terrain("temple_ascent", 0))
+
+
+def test_waypoints_are_standing_poses_from_the_start_to_the_goal_region(temple_view):
+    starts = torch.tensor([[1.0, 0.3, 0.0], [1.5, -0.4, 0.0]])
+    wp = course_waypoints(temple_view, starts, axis=0, spacing_m=1.5, seed=7)
+    assert wp.shape[0] == 2 and wp.shape[1] >= 15
+    gaps = (wp[:, 1:, 0] - wp[:, :-1, 0])
+    # forward; 1.5 m apart except where the nearest standing pose to a point lies off it (over the
+    # gap field none stands between the gaps)
+    assert (gaps > 0.5).all() and (gaps < 2.5).all() and (gaps - 1.5).abs().median() < 0.2
+    (goal,) = temple_view.regions["goal"]
+    assert ((wp[:, -1, 0] >= goal[0]) & (wp[:, -1, 0] <= goal[2])).all()
+    # from the pool of standing poses, on the start's line across the course where poses stand there
+    assert ((wp[:, :, 1] - starts[:, None, 1]).abs().median() < 0.2)
+
+
+def test_a_failure_is_named_by_the_next_section_not_yet_crossed(temple_view):
+    sections = course_sections(temple_view.terrain, "x")
+    by_exit = sorted((max(c.entry_m, c.exit_m), s.name) for s in sections for c in s.crossings)
+    first_exit, first = by_exit[0]
+    assert failure_section(sections, 0.5, 0) == first == "stairs_up"
+    assert failure_section(sections, first_exit + 0.01, 0) == by_exit[1][1]
+    assert failure_section(sections, by_exit[-1][0] + 0.1, 0) == GOAL_LANDING
+
+
+def test_continue_from_keeps_the_phase_and_restarts_the_budget():
+    env = PlannerEnv(default_config("flat_world", num_envs=4, seed=0, feasibility="static"))
+    env.episode_length_buf[:] = 7
+    before = env.phase.position.clone()
+    goal = torch.tensor([[9.0, 9.0, 0.0]] * 2)
+    env.continue_from(torch.tensor([1, 3]), None, goal)
+    assert torch.equal(env.phase.position, before)
+    assert env.episode_length_buf.tolist() == [7, 0, 7, 0]
+    assert torch.equal(env.goal[[1, 3]], goal)
+    # the observation sees the new goal: direction and distance of goal 9,9 from the base
+    dist = env.get_observations()["state"][:, 26]
+    assert bool((dist[[1, 3]] > dist[[0, 2]]).all())
+
+
+def test_courses_cli_reports_every_course_and_draws_where_they_end(tmp_path, capsys):
+    out = tmp_path / "course.png"
+    assert main(["eval", "planner", "--terrain", "temple_ascent", "--course", "--episodes", "4",
+                 "--plot", str(out), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["courses"] == 4 and result["seed"] == 7 and result["waypoints"] >= 15
+    failed = sum(result["failures_by_section"].values())
+    assert failed + round(result["completed_rate"] * 4) == 4
+    assert sum(result["endings"].values()) == failed
+    assert out.is_file() and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_course_options_are_checked(capsys):
+    assert main(["eval", "planner", "--terrain", "flat_world", "--course"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "'flat_world' has no course" in err[0] and "temple_ascent" in err[0]
+    assert main(["eval", "planner", "--terrain", "temple_ascent", "--plot", "x.png"]) == 2
+    assert "only with --course" in capsys.readouterr().err
+    assert main(["eval", "planner", "--terrain", "temple_ascent", "--course", "--plot", "x.jpg"]) == 2
+    assert "must end in .png" in capsys.readouterr().err
+    assert main(["eval", "planner", "--terrain", "temple_ascent", "--course", "--spacing", "9"]) == 2
+    assert "--spacing" in capsys.readouterr().err
