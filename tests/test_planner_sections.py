@@ -237,3 +237,37 @@ def test_the_heightmap_crawl_steps_short_of_a_gap_onto_flat_ground():
     # the blind crawl would have stepped into it
     blind = ScriptedCrawl(ActionConfig(), max_phases=50)
     assert blind.landing_steps(obs, 0, nominal[None])[0].tolist() == nominal.tolist()
+
+
+def test_terrain_variants_load_as_variants_of_a_registered_terrain():
+    from pathlib import Path
+
+    from deepgait_warp.planner.config import TERRAIN_DEFAULTS
+    from deepgait_warp.terrain.scenario import SCENARIO_DIR, load_scenario
+
+    files = sorted((SCENARIO_DIR / "variants").glob("*.toml"))
+    assert len(files) >= 6
+    for path in files:
+        scenario = load_scenario(str(path))
+        assert scenario.kind in TERRAIN_DEFAULTS, path.name  # a variant of a terrain the planner knows
+        default = load_scenario(scenario.kind)
+        assert scenario.config != default.config, path.name  # it changes something
+        assert Path(path).stem.startswith(scenario.kind)
+
+
+def test_held_out_layouts_and_variants_reach_the_section_table(capsys):
+    from deepgait_warp.terrain.scenario import SCENARIO_DIR
+
+    variants = SCENARIO_DIR / "variants"
+    assert main(["eval", "planner", "--terrain", "temple_ascent", "--section", "bridge", "--episodes", "4",
+                 "--feasibility", "static", "--no-baselines", "--terrain-seed", "3", "--json",
+                 "--terrain-file", str(variants / "temple_ascent_risers_0.18.toml")]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["terrain_seed"] == 3 and result["terrain_file"].endswith("temple_ascent_risers_0.18.toml")
+    # a variant of another terrain, or no file at all: one line, exit 2
+    assert main(["eval", "planner", "--terrain", "temple_ascent", "--terrain-file",
+                 str(variants / "random_stairs_steps_0.20.toml")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "random_stairs scenario" in err[0] and "temple_ascent" in err[0]
+    assert main(["eval", "planner", "--terrain", "temple_ascent", "--terrain-file", "nowhere.toml"]) == 2
+    assert "does not exist" in capsys.readouterr().err

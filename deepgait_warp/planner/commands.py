@@ -79,6 +79,10 @@ def register_eval(subparsers) -> None:
     which.add_argument("--course", action="store_true",
                        help="whole courses from the start region to the goal region through waypoints "
                             "(--episodes courses); the share completed and where the others failed")
+    p.add_argument("--terrain-seed", type=int_at_least(0), default=None,
+                   help="layout seed of the terrain (default: the one the policy trained on): held-out layouts")
+    p.add_argument("--terrain-file", default=None,
+                   help="a scenario .toml of the same kind as --terrain, e.g. terrains/variants/*.toml")
     p.add_argument("--spacing", type=float, default=None,
                    help="with --course: metres between waypoints (default 1.5)")
     p.add_argument("--plot", default=None, help="with --course: a bar chart of where the courses end (.png)")
@@ -128,13 +132,26 @@ def cmd_train(args) -> int:
     return 0
 
 
+def _terrain_overrides(args) -> dict:
+    """--terrain-seed / --terrain-file as config overrides (eval planner only)."""
+    out = {}
+    if getattr(args, "terrain_seed", None) is not None:
+        out["terrain_seed"] = args.terrain_seed
+    if getattr(args, "terrain_file", None) is not None:
+        if not Path(args.terrain_file).is_file():
+            raise UserInputError(f"--terrain-file: {args.terrain_file!r} does not exist; expected a scenario .toml")
+        out["terrain_file"] = args.terrain_file
+    return out
+
+
 def _policy_and_config(args, num_envs: int):
     from deepgait_warp.planner.evaluate import env_config_for
     from deepgait_warp.planner.policy import load_planner_policy, resolve_policy
 
     path = resolve_policy(args.policy, args.terrain)
     policy = load_planner_policy(path)
-    cfg = env_config_for(policy.meta, args.terrain, num_envs, args.seed, feasibility=args.feasibility)
+    cfg = env_config_for(policy.meta, args.terrain, num_envs, args.seed, feasibility=args.feasibility,
+                         **_terrain_overrides(args))
     return path, policy, cfg
 
 
@@ -168,7 +185,8 @@ def _cmd_eval_sections(args, section: str) -> int:
         path = resolve_policy(args.policy, args.terrain)
         policy = load_planner_policy(path)
         result = evaluate_sections(policy, policy.meta, args.terrain, section, args.episodes, seed,
-                                   feasibility=args.feasibility, baselines=not args.no_baselines)
+                                   feasibility=args.feasibility, baselines=not args.no_baselines,
+                                   **_terrain_overrides(args))
     result["policy_path"] = str(path)
     print(json.dumps(result, indent=2) if args.json else format_section_table(result, path))
     return 0

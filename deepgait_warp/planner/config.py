@@ -129,6 +129,9 @@ class PlannerEnvConfig:
     num_envs: int = field(default=256, metadata=bounds(1, 1_000_000))
     seed: int = field(default=0, metadata=bounds(0, 2**31 - 1))          # starts, goals, initial states
     terrain_seed: int = field(default=0, metadata=bounds(0, 2**31 - 1))  # the terrain layout
+    # A scenario .toml of the same kind as ``terrain`` (a terrain variant, e.g. terrains/variants/);
+    # empty: the scenario ``terrain`` itself.
+    terrain_file: str = ""
     device: str = "cpu"
     friction: float = field(default=0.7, metadata=bounds(0.05, 2.0))
     # "lp": the CROC-style LP of deepgait_warp.feasibility; "static": a quasi-static stand-in (planner/static_check.py).
@@ -158,3 +161,18 @@ def default_config(terrain: str = "flat_world", **overrides) -> PlannerEnvConfig
 
     data = merge_tables({"terrain": terrain}, TERRAIN_DEFAULTS.get(terrain, {}))
     return from_dict(PlannerEnvConfig, merge_tables(data, overrides), where="planner")
+
+
+def load_env_terrain(cfg: PlannerEnvConfig):
+    """The terrain of a planner config: ``terrain_file`` (checked to be of the kind of ``terrain``) or
+    the scenario ``terrain``, laid out with ``terrain_seed``."""
+    from deepgait_warp.terrain import load_terrain
+    from deepgait_warp.terrain.scenario import load_scenario
+
+    if not cfg.terrain_file:
+        return load_terrain(cfg.terrain, cfg.terrain_seed)
+    kind, expected = load_scenario(cfg.terrain_file).kind, load_scenario(cfg.terrain).kind
+    if kind != expected:
+        raise UserInputError(f"terrain_file: {cfg.terrain_file!r} is a {kind} scenario; expected a "
+                             f"{expected} one (a variant of {cfg.terrain!r})")
+    return load_terrain(cfg.terrain_file, cfg.terrain_seed)

@@ -132,7 +132,8 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
     failures = {name: where.count(name) for name in names + [GOAL_LANDING]}
     endings = {e: ending.count(e) for e in ("infeasible", "solver failed", "time out") if e in ending}
     return {
-        "terrain": cfg.terrain, "terrain_seed": cfg.terrain_seed, "seed": cfg.seed, "courses": n,
+        "terrain": cfg.terrain, "terrain_seed": cfg.terrain_seed, "terrain_file": cfg.terrain_file,
+        "seed": cfg.seed, "courses": n,
         "waypoints": num_waypoints, "spacing_m": spacing_m, "phase_budget_per_waypoint": cfg.episode.max_phases,
         "completed_rate": float(completed.float().mean()),
         "failures_by_section": failures, "endings": endings,
@@ -143,7 +144,9 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
 
 
 def format_course_report(result: dict, policy_path) -> str:
-    lines = [f"planner courses on {result['terrain']} (terrain seed {result['terrain_seed']}, seed {result['seed']}): "
+    from deepgait_warp.planner.evaluate import terrain_label
+
+    lines = [f"planner courses on {terrain_label(result)}, seed {result['seed']}: "
              f"{result['courses']} courses, {result['waypoints']} waypoints {result['spacing_m']} m apart, "
              f"{result['phase_budget_per_waypoint']} phases per waypoint; policy {policy_path}",
              f"completed: {100 * result['completed_rate']:.1f} %  (waypoints reached per course: "

@@ -39,10 +39,10 @@ class PlannerEnv(VecEnv):
         self.num_envs = cfg.num_envs
         self.device = torch.device(cfg.device)
         if view is None:
+            from deepgait_warp.planner.config import load_env_terrain
             from deepgait_warp.planner.terrain_view import TerrainView
-            from deepgait_warp.terrain import load_terrain
 
-            view = TerrainView(load_terrain(cfg.terrain, cfg.terrain_seed), device=cfg.device)
+            view = TerrainView(load_env_terrain(cfg), device=cfg.device)
         self.view = view
         real_check = TransitionCheck(cfg.feasibility, cfg.friction, cfg.lp)
         self.transition = transition if transition is not None else real_check

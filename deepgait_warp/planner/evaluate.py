@@ -73,6 +73,8 @@ def evaluate_policy(policy, cfg: PlannerEnvConfig, env=None) -> dict:
     k = max(int(success.sum()), 1)
     return {
         "terrain": cfg.terrain,
+        "terrain_seed": cfg.terrain_seed,
+        "terrain_file": cfg.terrain_file,
         "episodes": n,
         "seed": cfg.seed,
         "feasibility": cfg.feasibility,
@@ -85,10 +87,16 @@ def evaluate_policy(policy, cfg: PlannerEnvConfig, env=None) -> dict:
     }
 
 
+def terrain_label(result: dict) -> str:
+    """"temple_ascent (terrain seed 0)", or the variant file's name when one was evaluated."""
+    name = Path(result["terrain_file"]).stem if result.get("terrain_file") else result["terrain"]
+    return f"{name} (terrain seed {result['terrain_seed']})"
+
+
 def format_report(result: dict, policy_path: Path | str) -> str:
     mp = result["mean_phases_to_goal"]
     return (
-        f"planner eval on {result['terrain']} ({result['episodes']} episodes, seed {result['seed']}, "
+        f"planner eval on {terrain_label(result)} ({result['episodes']} episodes, seed {result['seed']}, "
         f"{result['feasibility']} transitions) with {policy_path}:\n"
         f"  ESR                  {100 * result['esr']:.1f} %\n"
         f"  mean phases to goal  {'-' if mp is None else f'{mp:.1f}'}\n"
@@ -113,20 +121,21 @@ def training_seed(meta: dict | None) -> int | None:
 
 
 def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choice: str, episodes: int,
-                      seed: int, feasibility: str = "lp", baselines: bool = True) -> dict:
+                      seed: int, feasibility: str = "lp", baselines: bool = True, **overrides) -> dict:
     """ESR of ``policy`` (and the baselines, on the same episodes) per section of the terrain.
 
     Every (section, policy) row runs ``episodes`` episodes in a fresh env with the same seed, so all
     policies start from the same phases towards the same goals. A section's phase budget is
-    ``sections.phase_budget`` (its episodes are longer than the training ones)."""
+    ``sections.phase_budget`` (its episodes are longer than the training ones). ``overrides``: config
+    fields such as ``terrain_seed`` or ``terrain_file`` (held-out layouts and terrain variants)."""
     from deepgait_warp.planner.baselines import baseline_policies
     from deepgait_warp.planner.env import PlannerEnv
     from deepgait_warp.planner.sections import phase_budget, select_sections
+    from deepgait_warp.planner.config import load_env_terrain
     from deepgait_warp.planner.terrain_view import TerrainView
-    from deepgait_warp.terrain import load_terrain
 
-    base_cfg = env_config_for(meta, terrain_name, episodes, seed, feasibility=feasibility)
-    terrain = load_terrain(base_cfg.terrain, base_cfg.terrain_seed)
+    base_cfg = env_config_for(meta, terrain_name, episodes, seed, feasibility=feasibility, **overrides)
+    terrain = load_env_terrain(base_cfg)
     sections = select_sections(terrain, section_choice)     # an unknown name fails before any work
     view = TerrainView(terrain, device=base_cfg.device)
     rows = []
@@ -134,7 +143,7 @@ def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choi
         ep = base_cfg.episode
         budget = phase_budget(section, ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)
         cfg = env_config_for(meta, terrain_name, episodes, seed, feasibility=feasibility,
-                             episode=dict(to_dict(ep), max_phases=budget))
+                             episode=dict(to_dict(ep), max_phases=budget), **overrides)
         policies = {"policy": policy}
         if baselines:
             policies |= baseline_policies(cfg.action, budget, cfg.episode.gap_depth_m)
@@ -143,14 +152,15 @@ def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choi
             result = evaluate_policy(pol, cfg, env)
             rows.append({"section": section.name, "region": section.region, "policy": name,
                          "phase_budget": budget, **{k: result[k] for k in _ROW_KEYS}})
-    return {"terrain": terrain_name, "terrain_seed": base_cfg.terrain_seed, "seed": seed,
+    return {"terrain": terrain_name, "terrain_seed": base_cfg.terrain_seed, "terrain_file": base_cfg.terrain_file,
+            "seed": seed,
             "training_seed": training_seed(meta), "feasibility": feasibility, "rows": rows}
 
 
 def format_section_table(result: dict, policy_path: Path | str) -> str:
     trained = result["training_seed"]
     held_out = "held out" if trained is not None and trained != result["seed"] else "NOT held out"
-    lines = [f"planner ESR by section on {result['terrain']} (terrain seed {result['terrain_seed']}), "
+    lines = [f"planner ESR by section on {terrain_label(result)}, "
              f"evaluation seed {result['seed']} ({held_out}: the policy trained with seed {trained}), "
              f"{result['feasibility']} transitions; policy {policy_path}",
              f"{'section':<16} {'policy':<15} {'episodes':>8} {'ESR %':>6} {'infeas %':>8} {'solver %':>8} "
