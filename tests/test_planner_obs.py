@@ -148,3 +148,21 @@ def test_focus_regions_shift_training_starts_but_not_the_evaluation():
     meta = {"env_config": to_dict(cfg)}
     ev = env_config_for(meta, "temple_ascent", 512, 0, feasibility="static")
     assert ev.episode.focus_share == 0.0 and ev.episode.course_axis == "x"
+
+
+def test_starts_stand_on_the_stepping_stones():
+    """The start sampler moves a foot that would stand off a stone to the nearest flat foothold
+    within reach of its draw, so episodes can start on the stepping stones (it gave up before)."""
+    terrain_env = PlannerEnv(default_config("temple_ascent", num_envs=32, seed=0, feasibility="lp",
+                                            episode={"start_region": "stepping_stones",
+                                                     "goal_region": "stepping_stones"}))
+    ph = terrain_env.phase
+    (stones,) = terrain_env.view.regions["stepping_stones"]
+    on_field = (ph.feet[..., 0] >= stones[0]) & (ph.feet[..., 0] <= stones[2])
+    assert on_field.any()
+    # every foot stands on a stone top (the pit lies a metre below), on flat ground
+    assert (ph.feet[..., 2] > 0.6).all()
+    ring = terrain_env.view.height_at((ph.feet[..., None, :2] + 0.04 * torch.tensor(
+        [[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])).reshape(-1, 2)).view(32, 4, 4)
+    assert ((ring - ph.feet[..., 2:3]).abs() <= 0.01).all()
+    assert (terrain_env.transition(ph, ph) == 0).all()  # and can stand still

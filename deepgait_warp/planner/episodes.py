@@ -31,6 +31,22 @@ FLAT_TOLERANCE_M = 0.01
 # The start's base height keeps this margin inside every foot's reach range in z.
 REACH_MARGIN_M = 0.005
 _RING = torch.tensor([[np.cos(a), np.sin(a)] for a in np.arange(8) * np.pi / 4], dtype=torch.float32) * 0.04
+# A drawn foot on an edge, over a gap or off a stone is moved to the nearest valid foothold within
+# this radius (on a grid of SNAP_PITCH_M) before the draw is judged: starts on stepping stones.
+SNAP_RADIUS_M = 0.12
+SNAP_PITCH_M = 0.02
+
+
+def _snap_offsets() -> torch.Tensor:
+    """(K,2) offsets within SNAP_RADIUS_M, nearest first (the first is no move)."""
+    k = torch.arange(-SNAP_RADIUS_M, SNAP_RADIUS_M + 1e-6, SNAP_PITCH_M)
+    grid = torch.cartesian_prod(k, k)
+    grid = grid[grid.norm(dim=1) <= SNAP_RADIUS_M + 1e-6]
+    order = torch.argsort(grid.norm(dim=1), stable=True)
+    return grid[order].float()
+
+
+_SNAP = _snap_offsets()
 
 
 class EpisodeSampler:
@@ -126,12 +142,9 @@ class EpisodeSampler:
         stance_xy = start_stance_feet_xy(cfg.start_stance).float()
         local = torch.cat([stance_xy.unsqueeze(0) + off, torch.full((n, 4, 1), -h)], -1)
         xy = start[:, None, :2] + torch.einsum("nij,nkj->nki", rot, local)[..., :2]
-        z = self.view.height_at(xy.reshape(-1, 2)).view(n, 4).cpu()
-        ring = self.view.height_at((xy[:, :, None, :] + _RING).reshape(-1, 2)).view(n, 4, 8).cpu()
-        valid = (
-            (z > self.view.floor_z_m + 1e-4) & (z >= start[:, None, 2] - cfg.gap_depth_m)
-            & ((ring - z.unsqueeze(-1)).abs().amax(-1) <= FLAT_TOLERANCE_M)
-        ).all(1)
+        xy = self._snap_to_footholds(xy, start[:, 2])
+        z, ok = self._foothold_ok(xy, start[:, 2])
+        valid = ok.all(1)
         feet = torch.cat([xy, z.unsqueeze(-1)], -1)
         # On stairs the feet stand at different heights: the nominal height above their mean can
         # lie outside the lowest foot's reach (then no motion at all leaves the start). Clamp the
@@ -143,6 +156,25 @@ class EpisodeSampler:
         timing = torch.stack([self._uniform((n,), *self.action_cfg.t_elapsed_range_s),
                               self._uniform((n,), *self.action_cfg.t_switch_range_s)], 1)
         return start, goal, euler, feet, base_z, timing, valid
+
+    def _foothold_ok(self, xy: torch.Tensor, ground_z: torch.Tensor):
+        """Ground z (...) at footholds xy (...,2) and whether each is valid (module doc: on flat
+        ground, not a gap; ``ground_z`` (N,) the start's ground, xy's leading dimension N)."""
+        shape = xy.shape[:-1]
+        z = self.view.height_at(xy.reshape(-1, 2)).view(shape).cpu()
+        ring = self.view.height_at((xy[..., None, :] + _RING).reshape(-1, 2)).view(*shape, 8).cpu()
+        ref = ground_z.reshape(-1, *([1] * (len(shape) - 1)))
+        ok = ((z > self.view.floor_z_m + 1e-4) & (z >= ref - self.cfg.gap_depth_m)
+              & ((ring - z.unsqueeze(-1)).abs().amax(-1) <= FLAT_TOLERANCE_M))
+        return z, ok
+
+    def _snap_to_footholds(self, xy: torch.Tensor, ground_z: torch.Tensor) -> torch.Tensor:
+        """Feet (N,4,2) moved to the nearest valid foothold within SNAP_RADIUS_M; a valid foot, or
+        one with no valid foothold near it, stays where it is."""
+        cand = xy[:, :, None, :] + _SNAP  # (N,4,K,2), candidate 0 the foot itself
+        _, ok = self._foothold_ok(cand, ground_z)
+        first = ok.float().argmax(-1)  # nearest valid (0 where none: no move)
+        return torch.gather(cand, 2, first[..., None, None].expand(-1, -1, 1, 2))[:, :, 0]
 
     def _phase(self, start, euler, feet, base_z, timing) -> PhaseBatch:
         n = start.shape[0]
