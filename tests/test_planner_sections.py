@@ -287,3 +287,15 @@ def test_the_heightmap_crawl_reads_feet_in_the_heightmap_s_yaw_frame():
     yaw_only = rotation_from_euler(torch.tensor([[0.0, 0.0, 0.4]]))
     expected = torch.einsum("nji,nkj->nki", yaw_only, foot_world)
     torch.testing.assert_close(_yaw_frame_from_base(state, foot_base), expected, atol=1e-6, rtol=0)
+
+
+def test_plot_plan_draws_a_crossing_of_one_section(tmp_path, capsys):
+    out = tmp_path / "bridge.png"
+    assert main(["plot", "plan", "--terrain", "flat_world", "--section", "flat", "--out", str(out),
+                 "--feasibility", "static"]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "phases" in capsys.readouterr().out
+    assert main(["plot", "plan", "--terrain", "flat_world", "--section", "all", "--out", str(out)]) == 2
+    assert "one section" in capsys.readouterr().err
+    assert main(["plot", "plan", "--terrain", "flat_world", "--section", "bogus", "--out", str(out)]) == 2
+    assert "'bogus'" in capsys.readouterr().err

@@ -95,9 +95,11 @@ def register_eval(subparsers) -> None:
 
 def register_plot(subparsers) -> None:
     p = subparsers.add_parser("plan", help="one planner episode drawn top-down on the terrain (PNG)")
-    _add_common(p)
+    _add_common(p, seed_default=None, seed_help="seed of the start and goal (default 0; with --section 7)")
     p.add_argument("--out", required=True, help="the .png file to write")
     p.add_argument("--feasibility", choices=("lp", "static"), default="lp", help="transition check (default: the LP)")
+    p.add_argument("--section", default=None,
+                   help="draw a crossing of this section (its episodes, seed 7 unless --seed) instead of a mixed episode")
     p.set_defaults(func=cmd_plot)
 
 
@@ -222,9 +224,28 @@ def cmd_plot(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() != ".png":
         raise UserInputError(f"--out: {str(out)!r} must end in .png")
-    path, policy, cfg = _policy_and_config(args, 1)
-    run = rollout_episode(policy, cfg)
-    title = (f"{args.terrain} (seed {args.seed}), {path.name}: {len(run['phases']) - 1} phases, {run['outcome']}")
+    env = None
+    if args.section is not None:
+        from deepgait_warp.planner.config import load_env_terrain
+        from deepgait_warp.planner.env import PlannerEnv
+        from deepgait_warp.planner.evaluate import SECTION_EVAL_SEED
+        from deepgait_warp.planner.sections import phase_budget, select_sections
+
+        if args.section == "all":
+            raise UserInputError("--section: one section (its name) per plot, not 'all'")
+        args.seed = SECTION_EVAL_SEED if args.seed is None else args.seed
+        path, policy, cfg = _policy_and_config(args, 1)
+        (section,) = select_sections(load_env_terrain(cfg), args.section)
+        ep = cfg.episode
+        budget = phase_budget(section, ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)
+        cfg = dataclasses.replace(cfg, episode=dataclasses.replace(ep, max_phases=budget))
+        env = PlannerEnv(cfg, section=section)
+    else:
+        args.seed = 0 if args.seed is None else args.seed
+        path, policy, cfg = _policy_and_config(args, 1)
+    run = rollout_episode(policy, cfg, env)
+    where = f"{args.terrain}, section {args.section}" if args.section else args.terrain
+    title = (f"{where} (seed {args.seed}), {path.name}: {len(run['phases']) - 1} phases, {run['outcome']}")
     draw_plan(run, out, title)
     print(f"wrote {out} ({len(run['phases']) - 1} phases, {run['outcome']})")
     return 0
