@@ -2,8 +2,10 @@
 
 1. Generates Temple-Ascent (mesh, preview picture, resolved config).
 2. Evaluates the shipped Gait Planner on Flat-World and Temple-Ascent with the
-   transition LP (ESR, phases to goal, infeasible endings).
-3. Draws one planned episode per terrain, top-down on the terrain's elevation.
+   transition LP, section by section (a success is a crossing; held-out seed 7), beside the
+   zero-action, scripted-crawl and heightmap-crawl baselines on the same episodes.
+3. Draws one planned episode per terrain, top-down on the terrain's elevation (on
+   Temple-Ascent a crossing of the bridge).
 4. Evaluates the shipped Gait Controller tracking crawl plans in physics on Flat-World,
    beside the zero-action baseline (the default stance held) on the same plans and seeds.
 5. Prints the figures as one table and writes them to ``summary.json`` and ``summary.md``.
@@ -25,6 +27,8 @@ from deepgait_warp.errors import UserInputError
 from deepgait_warp.io_utils import atomic_write_text
 
 PLANNER_TERRAINS = ("flat_world", "temple_ascent")
+# The episode drawn per terrain: a crossing the planner makes (Temple-Ascent: the bridge).
+PLOTTED_SECTION = {"temple_ascent": ("--section", "bridge")}
 CONTROLLER_TERRAIN = "flat_world"
 CONTROLLER_ROBOTS = 8
 
@@ -56,13 +60,15 @@ def _number(value: float | None, fmt: str) -> str:
 
 def summary_markdown(summary: dict) -> str:
     """The demo's figures as Markdown tables (printed, and written to summary.md)."""
-    lines = ["### Gait Planner (LP transitions, shipped policies)", "",
-             "| terrain | episodes | ESR | mean phases to goal | infeasible endings | time-outs |",
-             "|---|---|---|---|---|---|"]
-    for terrain, r in summary["planner"].items():
-        lines.append(f"| {terrain} | {r['episodes']} | {_percent(r['esr'])} | "
-                     f"{_number(r['mean_phases_to_goal'], '.1f')} | {_percent(r['infeasible_rate'])} | "
-                     f"{_percent(r['time_out_rate'])} |")
+    lines = ["### Gait Planner by section (LP transitions, shipped policies, held-out seed 7; "
+             "baselines on the same episodes)", "",
+             "| terrain | section | policy | episodes | ESR | mean phases to goal | infeasible endings | time-outs |",
+             "|---|---|---|---|---|---|---|---|"]
+    for terrain, result in summary["planner"].items():
+        for r in result["rows"]:
+            lines.append(f"| {terrain} | {r['section']} | {r['policy']} | {r['episodes']} | {_percent(r['esr'])} | "
+                         f"{_number(r['mean_phases_to_goal'], '.1f')} | {_percent(r['infeasible_rate'])} | "
+                         f"{_percent(r['time_out_rate'])} |")
     lines += ["", f"### Gait Controller on {CONTROLLER_TERRAIN} (cyclic crawl plans, physics)", "",
               "| policy | episodes | footholds within 5 cm | touchdowns | touchdown error | "
               "contact agreement | falls per minute |",
@@ -81,9 +87,11 @@ def cmd_demo(args) -> int:
     summary: dict = {"planner": {}, "controller": {}}
     for terrain in PLANNER_TERRAINS:
         summary["planner"][terrain] = _run(
-            f"planner ESR on {terrain}", ["eval", "planner", "--terrain", terrain, "--episodes", episodes], figures=True)
+            f"planner ESR by section on {terrain}",
+            ["eval", "planner", "--terrain", terrain, "--sections", "all", "--episodes", episodes], figures=True)
         _run(f"planned episode on {terrain}",
-             ["plot", "plan", "--terrain", terrain, "--out", str(out / f"plan_{terrain}.png")])
+             ["plot", "plan", "--terrain", terrain, *PLOTTED_SECTION.get(terrain, ()),
+              "--out", str(out / f"plan_{terrain}.png")])
     controller_argv = ["eval", "controller", "--terrain", CONTROLLER_TERRAIN,
                        "--episodes", str(CONTROLLER_ROBOTS), "--num-envs", str(CONTROLLER_ROBOTS)]
     summary["controller"]["shipped policy"] = _run(f"controller on {CONTROLLER_TERRAIN}", controller_argv, figures=True)
@@ -100,5 +108,5 @@ def cmd_demo(args) -> int:
 def register(subparsers) -> None:
     p = subparsers.add_parser("demo", help="the main job: terrain, planner ESR and plans, controller tracking")
     p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
-    p.add_argument("--episodes", type=int_at_least(1), default=20, help="planner episodes per terrain (default 20)")
+    p.add_argument("--episodes", type=int_at_least(1), default=20, help="planner episodes per section and policy (default 20)")
     p.set_defaults(func=cmd_demo)

@@ -29,13 +29,21 @@ def test_demo_writes_its_files_and_sane_figures(tmp_path, capsys):
 
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary["planner"]) == {"flat_world", "temple_ascent"}
-    for terrain, r in summary["planner"].items():
-        assert r["episodes"] == 3 and r["feasibility"] == "lp"
-        ended = r["esr"] + r["infeasible_rate"] + r["solver_failed_rate"] + r["time_out_rate"]
-        assert abs(ended - 1.0) < 1e-9, f"{terrain}: episode endings do not add up: {r}"
-    # The shipped Flat-World planner reaches nearly every goal (99.7 % over 300 episodes).
-    assert summary["planner"]["flat_world"]["esr"] >= 2 / 3
-    assert 5 <= summary["planner"]["flat_world"]["mean_phases_to_goal"] <= 200
+    for terrain, result in summary["planner"].items():
+        assert result["feasibility"] == "lp" and result["seed"] == 7  # held-out seed
+        for r in result["rows"]:
+            assert r["episodes"] == 3
+            ended = r["esr"] + r["infeasible_rate"] + r["solver_failed_rate"] + r["time_out_rate"]
+            assert abs(ended - 1.0) < 1e-6, f"{terrain}: episode endings do not add up: {r}"  # float32 shares
+            if r["policy"] == "zero actions":
+                assert r["esr"] == 0.0  # standing still crosses nothing
+    sections = {r["section"] for r in summary["planner"]["temple_ascent"]["rows"]}
+    assert {"stairs_up", "gaps", "stepping_stones", "bridge", "stairs_down"} <= sections
+    flat = {r["policy"]: r for r in summary["planner"]["flat_world"]["rows"]}
+    assert set(flat) == {"policy", "zero actions", "scripted crawl", "heightmap crawl"}
+    # The shipped Flat-World planner crosses (100 % over 300 episodes).
+    assert flat["policy"]["esr"] >= 2 / 3
+    assert 5 <= flat["policy"]["mean_phases_to_goal"] <= 200
 
     policy, zero = summary["controller"]["shipped policy"], summary["controller"]["zero action (baseline)"]
     for r in (policy, zero):
@@ -48,4 +56,4 @@ def test_demo_writes_its_files_and_sane_figures(tmp_path, capsys):
 
     table = (out / "summary.md").read_text()
     assert table in printed
-    assert f"| flat_world | 3 | {100 * summary['planner']['flat_world']['esr']:.1f} % |" in table
+    assert f"| flat_world | flat | policy | 3 | {100 * flat['policy']['esr']:.1f} % |" in table
