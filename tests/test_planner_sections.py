@@ -154,6 +154,23 @@ def test_shipped_planners_cross_their_sections(terrain):
         assert esr[(section, "zero actions")] == 0.0
 
 
+@pytest.mark.slow
+def test_the_shipped_random_stairs_planner_crosses_steps_on_a_layout_it_never_saw():
+    """Held-out terrain: layout 3 (the policy trained on layout 0). Measured 98.0-99.7 % per step
+    type at 300 episodes (docs/results.md); the floor sits under it."""
+    from deepgait_warp.planner.evaluate import evaluate_sections
+    from deepgait_warp.planner.policy import load_planner_policy, resolve_policy
+
+    policy = load_planner_policy(resolve_policy(None, "random_stairs"))
+    assert policy.meta["env_config"]["terrain_seed"] == 0
+    result = evaluate_sections(policy, policy.meta, "random_stairs", "all", 100, SECTION_EVAL_SEED,
+                               baselines=False, terrain_seed=3)
+    assert result["terrain_seed"] == 3
+    esr = {r["section"]: r["esr"] for r in result["rows"]}
+    assert set(esr) == {"step_up", "step_down", "step_level"}
+    assert min(esr.values()) >= 0.90, esr
+
+
 def test_training_draws_a_share_of_its_episodes_as_crossings():
     """episode.section_share: that share of episodes starts on a section's approach with its goal
     beyond the exit; the rest are the usual 1-2 m episodes. Evaluation draws none of them."""
