@@ -28,7 +28,7 @@ def bernstein(n: int, s: torch.Tensor) -> torch.Tensor:
     binom = torch.tensor([math.comb(n, k) for k in range(n + 1)], dtype=s.dtype, device=s.device)
     s = s[..., None]
     ones = torch.ones_like(s)
-    # s^i and (1 − s)^(n − i) by running products (a tensor pow per call was the slow part)
+    # s^i and (1 − s)^(n − i) as running products, cheaper than a tensor power per call
     s_pow = torch.cat([ones, s.expand(*s.shape[:-1], n)], -1).cumprod(-1)
     t_pow = torch.cat([ones, (1 - s).expand(*s.shape[:-1], n)], -1).cumprod(-1).flip(-1)
     return binom * s_pow * t_pow
