@@ -20,7 +20,8 @@ Cheap structural pre-filters answer INFEASIBLE without an LP:
 Then, with ``certificate_fast_path`` (default), certify.py tries batched minimum-norm
 certificates on the LP's block form; a case is FEASIBLE without an LP only if its
 certificate passes the rule a proxsuite answer must pass (solve.verify). Only the rest is
-laid out as dense matrices and goes to proxsuite (solve_batch).
+laid out as dense matrices and goes to proxsuite (solve_batch). A large batch runs as one
+chunk per solver thread (``_run_chunks``), each chunk through all of these stages.
 """
 
 from __future__ import annotations
@@ -146,9 +147,10 @@ def _run_chunks(prev, nxt, mu_t, cfg, status, point, counts) -> None:
             _run(prev.select(sl), nxt.select(sl), mu_t[sl], one_thread, status[sl], point[sl], part_counts[i])
 
     list(_workers(chunks).map(run, range(chunks)))
-    for part in part_counts:
-        for key in ("prefiltered", "screened", "certified", "unproven_infeasible"):
-            counts[key] += part.get(key, 0)
+    for part in part_counts:  # "total" and the verdict counts are set afterwards, from ``status``
+        for key, value in part.items():
+            if key != "total":
+                counts[key] += value
 
 
 def _run(prev, nxt, mu_t, cfg, status, point, counts) -> None:
