@@ -27,6 +27,8 @@ def test_waypoints_are_standing_poses_from_the_start_to_the_goal_region(temple_v
     # forward; 1.5 m apart except where the nearest standing pose to a point lies off it (over the
     # gap field none stands between the gaps)
     assert (gaps > 0.5).all() and (gaps < 2.5).all() and (gaps - 1.5).abs().median() < 0.2
+    # each robot's first waypoint a spacing ahead of its own start, not of the others'
+    assert ((wp[:, 0, 0] - starts[:, 0]) > 1.0).all()
     (goal,) = temple_view.regions["goal"]
     assert ((wp[:, -1, 0] >= goal[0]) & (wp[:, -1, 0] <= goal[2])).all()
     # from the pool of standing poses, on the start's line across the course where poses stand there
@@ -66,6 +68,11 @@ def test_courses_cli_reports_every_course_and_draws_where_they_end(tmp_path, cap
     assert failed + round(result["completed_rate"] * 4) == 4
     assert sum(result["endings"].values()) == failed
     assert out.is_file() and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the baselines walk the same courses: same starts, same waypoints
+    assert set(result["baselines"]) == {"zero actions", "scripted crawl", "heightmap crawl"}
+    zero = result["baselines"]["zero actions"]
+    assert zero["completed_rate"] == 0.0 and zero["waypoints"] == result["waypoints"]
+    assert zero["endings"] == {"time out": 4}  # standing still reaches no waypoint
 
 
 def test_course_options_are_checked(capsys):

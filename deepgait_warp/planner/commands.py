@@ -86,7 +86,7 @@ def register_eval(subparsers) -> None:
     p.add_argument("--spacing", type=float, default=None,
                    help="with --course: metres between waypoints (default 1.5)")
     p.add_argument("--plot", default=None, help="with --course: a bar chart of where the courses end (.png)")
-    p.add_argument("--no-baselines", action="store_true", help="with --section/--sections: the policy only")
+    p.add_argument("--no-baselines", action="store_true", help="with --section/--sections/--course: the policy only")
     p.add_argument("--feasibility", choices=("lp", "static"), default="lp",
                    help="transition check to evaluate under (default: the LP)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -199,8 +199,6 @@ def _cmd_eval_course(args) -> int:
                                               plot_course_failures, run_courses)
     from deepgait_warp.planner.evaluate import SECTION_EVAL_SEED
 
-    if args.no_baselines:
-        raise UserInputError("--no-baselines: courses have no baselines; expected it with --section or --sections")
     if args.plot is not None and Path(args.plot).suffix.lower() != ".png":
         raise UserInputError(f"--plot: {args.plot!r} must end in .png")
     course_axis(args.terrain)  # a terrain without a course fails before any work
@@ -210,6 +208,11 @@ def _cmd_eval_course(args) -> int:
         path, policy, cfg = _policy_and_config(args, args.episodes)
         cfg = dataclasses.replace(cfg, episode=dataclasses.replace(cfg.episode, start_region="start", goal_region=""))
         result = run_courses(policy, cfg, spacing)
+        if not args.no_baselines:  # the same courses (same seed, starts and waypoints)
+            from deepgait_warp.planner.baselines import baseline_policies
+
+            result["baselines"] = {name: run_courses(base, cfg, spacing) for name, base in
+                                   baseline_policies(cfg.action, cfg.episode.max_phases, cfg.episode.gap_depth_m).items()}
     result["policy"] = str(path)
     if args.plot is not None:
         plot_course_failures(result, args.plot)

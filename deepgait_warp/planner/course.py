@@ -3,8 +3,8 @@
 A course terrain (one with a ``course_axis`` in ``planner.config.TERRAIN_DEFAULTS``: Temple-Ascent)
 is walked along its axis from a standing start in its ``start`` region to its ``goal`` region.
 Each robot's waypoints are the standing poses (``Terrain.sample_standing_poses``) nearest to
-points every ``spacing_m`` along the axis, on the start's line across it, so every waypoint is a
-place the robot can stand; the last one lies at the middle of the goal region. ``spacing_m``
+evenly spaced points (at most ``spacing_m`` apart) from its start along the axis, on the start's
+line across it, so every waypoint is a place the robot can stand; the last one lies at the middle of the goal region. ``spacing_m``
 (1.5 m) lies within the goal distances the planners train on (1-2 m); where no pose stands near
 a point (Temple-Ascent's gap field has none between its gaps) the nearest one may lie up to
 ~0.9 m off it, so two waypoints can be up to ~2.4 m apart there.
@@ -56,16 +56,18 @@ def _region_centre_m(view, region: str, axis: int) -> float:
 
 
 def course_waypoints(view, starts: torch.Tensor, axis: int, spacing_m: float, seed: int) -> torch.Tensor:
-    """(N,W,3) waypoints (x, y, ground z) for starts (N,3): standing poses nearest to the points
-    every ``spacing_m`` from each start to the goal region's middle, along ``axis``."""
+    """(N,W,3) waypoints (x, y, ground z) for starts (N,3): standing poses nearest to W evenly spaced
+    points (at most ``spacing_m`` apart) from each start to the goal region's middle, along ``axis``."""
     end = _region_centre_m(view, "goal", axis)
     rng = np.random.default_rng(seed + POOL_SEED_OFFSET)
     pool = torch.as_tensor(view.standing_poses(rng, POOL_SIZE)[0], dtype=torch.float32)  # (P,3)
-    start_along = float(starts[:, axis].mean())
-    count = max(1, int(np.ceil((end - start_along) / spacing_m)))
-    along = torch.linspace(start_along + (end - start_along) / count, end, count)  # (W,)
-    targets = starts[:, None, :2].repeat(1, count, 1)
-    targets[..., axis] = along
+    start_along = starts[:, axis].float()  # (N,)
+    # one count for every course (the longest needs it), so each robot's points are evenly spaced
+    # from its own start, at most spacing_m apart
+    count = max(1, int(np.ceil(float((end - start_along).max()) / spacing_m)))
+    fraction = torch.arange(1, count + 1, dtype=torch.float32) / count  # (W,)
+    targets = starts[:, None, :2].float().repeat(1, count, 1)
+    targets[..., axis] = start_along[:, None] + (end - start_along)[:, None] * fraction
     nearest = torch.cdist(targets.reshape(-1, 2), pool[:, :2]).argmin(1)
     return pool[nearest].reshape(starts.shape[0], count, 3)
 
@@ -156,6 +158,10 @@ def format_course_report(result: dict, policy_path) -> str:
         lines.append(f"  {name:<16} {count:>5}  ({100 * count / max(result['courses'], 1):.1f} %)")
     lines.append("endings of the failed courses: " + (", ".join(f"{k} {v}" for k, v in result["endings"].items())
                                                       or "none"))
+    for name, base in result.get("baselines", {}).items():
+        worst = max(base["failures_by_section"].items(), key=lambda kv: kv[1])
+        lines.append(f"baseline {name:<16} completed {100 * base['completed_rate']:5.1f} %, waypoints reached "
+                     f"{base['mean_waypoints_reached']:.1f}, most failures at {worst[0]} ({worst[1]})")
     return "\n".join(lines)
 
 
