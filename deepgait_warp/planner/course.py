@@ -30,6 +30,9 @@ from deepgait_warp.planner.state import PhaseBatch
 from deepgait_warp.transition_status import INFEASIBLE, SOLVER_FAILED
 
 DEFAULT_SPACING_M = 1.5
+# How a failed course ended: its last proposal refused (proven), the solver failing, or its
+# waypoint's phase budget spent.
+ENDINGS = ("infeasible", "solver failed", "time out")
 GOAL_LANDING = "goal landing"
 # Candidate standing poses searched for the waypoints.
 POOL_SIZE = 8192
@@ -99,7 +102,7 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
     env.continue_from(torch.arange(n, device=env.device), None, waypoints[:, 0])
     active = torch.ones(n, dtype=torch.bool, device=env.device)
     completed = torch.zeros_like(active)
-    ending = ["completed"] * n
+    ended_by = torch.full((n,), -1, dtype=torch.long)  # index into ENDINGS; -1: not failed
     fail_along = torch.full((n,), float("nan"))
     phases = torch.zeros(n, dtype=torch.long)
     obs = env.get_observations()
@@ -113,11 +116,11 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
         phases += active.long().cpu()
         reached = info["reached"] & active
         failed = dones.bool() & ~info["reached"] & active
-        for i in failed.nonzero().flatten().tolist():
-            status = int(info["status"][i])
-            ending[i] = ("infeasible" if status == INFEASIBLE else "solver failed" if status == SOLVER_FAILED
-                         else "time out")
-            fail_along[i] = float(before[i])
+        status = info["status"].cpu()
+        code = torch.where(status == INFEASIBLE, 0, torch.where(status == SOLVER_FAILED, 1, 2))
+        failed_cpu = failed.cpu()
+        ended_by[failed_cpu] = code[failed_cpu]
+        fail_along[failed_cpu] = before.cpu()[failed_cpu]
         active &= ~failed
         reached_count += reached.long()
         finished = reached & (reached_count >= num_waypoints)
@@ -132,7 +135,7 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
     where = [None if completed[i] else failure_section(sections, float(fail_along[i]), axis) for i in range(n)]
     names = [s.name for s in sorted(sections, key=lambda s: min(min(c.entry_m, c.exit_m) for c in s.crossings))]
     failures = {name: where.count(name) for name in names + [GOAL_LANDING]}
-    endings = {e: ending.count(e) for e in ("infeasible", "solver failed", "time out") if e in ending}
+    endings = {name: int((ended_by == k).sum()) for k, name in enumerate(ENDINGS) if bool((ended_by == k).any())}
     return {
         "terrain": cfg.terrain, "terrain_seed": cfg.terrain_seed, "terrain_file": cfg.terrain_file,
         "seed": cfg.seed, "courses": n,
