@@ -6,8 +6,10 @@
    zero-action, scripted-crawl and heightmap-crawl baselines on the same episodes.
 3. Draws one planned episode per terrain, top-down on the terrain's elevation (on
    Temple-Ascent a crossing of the bridge).
-4. Evaluates the shipped Gait Controller tracking crawl plans in physics on Flat-World,
-   beside the zero-action baseline (the default stance held) on the same plans and seeds.
+4. Evaluates the shipped Gait Controller tracking crawl plans in physics on Flat-World at the
+   real robot's 40 N m torque limit, beside zero actions (the default stance held) and the
+   model-based controller on the same plans and starts, with the honest foothold metric
+   (planned touchdowns matched to real ones; misses count as failures).
 5. Prints the figures as one table and writes them to ``summary.json`` and ``summary.md``.
 
 Everything lands under ``--out``; each step is the same CLI command a user would type.
@@ -30,7 +32,7 @@ PLANNER_TERRAINS = ("flat_world", "temple_ascent")
 # The episode drawn per terrain: a crossing the planner makes (Temple-Ascent: the bridge).
 PLOTTED_SECTION = {"temple_ascent": ("--section", "bridge")}
 CONTROLLER_TERRAIN = "flat_world"
-CONTROLLER_ROBOTS = 8
+CONTROLLER_ROBOTS = 16
 
 
 def _run(step: str, argv: list[str], figures: bool = False) -> dict | None:
@@ -69,14 +71,17 @@ def summary_markdown(summary: dict) -> str:
             lines.append(f"| {terrain} | {r['section']} | {r['policy']} | {r['episodes']} | {_percent(r['esr'])} | "
                          f"{_number(r['mean_phases_to_goal'], '.1f')} | {_percent(r['infeasible_rate'])} | "
                          f"{_percent(r['time_out_rate'])} |")
-    lines += ["", f"### Gait Controller on {CONTROLLER_TERRAIN} (cyclic crawl plans, physics)", "",
-              "| policy | episodes | footholds within 5 cm | touchdowns | touchdown error | "
-              "contact agreement | falls per minute |",
-              "|---|---|---|---|---|---|---|"]
-    for name, r in summary["controller"].items():
-        lines.append(f"| {name} | {r['episodes']} | {_percent(r['footholds_reached_share'])} | {r['touchdowns']} | "
-                     f"{_number(r['touchdown_error_m'], '.3f')} m | {_percent(r['contact_schedule_agreement'])} | "
-                     f"{r['falls_per_minute']:.2f} |")
+    ctl = summary["controller"]
+    lines += ["", f"### Gait Controller on {CONTROLLER_TERRAIN} (cyclic crawl plans, physics, "
+              f"{ctl['joint_torque_limit_nm']:g} N m; same plans and starts per row)", "",
+              "| controller | episodes | footholds within 5 cm | planned touchdowns | misses | unplanned | "
+              "error median | contact agreement | falls per minute |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for r in ctl["rows"]:
+        lines.append(f"| {r['controller']} | {r['episodes']} | {_percent(r['footholds_within_5cm'])} | "
+                     f"{r['planned_touchdowns']} | {r['touchdown_misses']} | {r['unplanned_touchdowns']} | "
+                     f"{_number(r['touchdown_error_median_m'], '.3f')} m | "
+                     f"{_percent(r['contact_schedule_agreement'])} | {r['falls_per_minute']:.2f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -84,7 +89,7 @@ def cmd_demo(args) -> int:
     out = Path(args.out)
     episodes = str(args.episodes)
     _run("terrain", ["terrain", "generate", "temple_ascent", "--out", str(out / "terrain")])
-    summary: dict = {"planner": {}, "controller": {}}
+    summary: dict = {"planner": {}}
     for terrain in PLANNER_TERRAINS:
         summary["planner"][terrain] = _run(
             f"planner ESR by section on {terrain}",
@@ -94,9 +99,8 @@ def cmd_demo(args) -> int:
               "--out", str(out / f"plan_{terrain}.png")])
     controller_argv = ["eval", "controller", "--terrain", CONTROLLER_TERRAIN,
                        "--episodes", str(CONTROLLER_ROBOTS), "--num-envs", str(CONTROLLER_ROBOTS)]
-    summary["controller"]["shipped policy"] = _run(f"controller on {CONTROLLER_TERRAIN}", controller_argv, figures=True)
-    summary["controller"]["zero action (baseline)"] = _run(
-        f"baseline on {CONTROLLER_TERRAIN}: zero actions", [*controller_argv, "--zero-policy"], figures=True)
+    summary["controller"] = _run(f"controllers on {CONTROLLER_TERRAIN}: shipped policy, zero actions, model-based",
+                                 controller_argv, figures=True)
     table = summary_markdown(summary)
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
     atomic_write_text(out / "summary.md", table)

@@ -20,7 +20,10 @@ from deepgait_warp.cli import main
     ["eval", "controller", "--episodes", "0"],
     ["eval", "controller", "--policy", "/nonexistent.pt"],
     ["eval", "controller", "--terrain", "moon"],
-    ["eval", "controller", "--zero-policy", "--policy", "x.pt"],
+    ["eval", "controller", "--controller", "zero", "--policy", "x.pt"],
+    ["eval", "controller", "--controller", "magic"],
+    ["eval", "controller", "--plan-preset", "gallop"],
+    ["eval", "controller", "--torque-limit-nm", "0"],
     ["bench", "controller", "--num-envs", "-1"],
     ["bench", "controller", "--steps", "many"],
     ["bench", "controller", "--terrain", "moon"],
@@ -89,9 +92,10 @@ def test_tiny_training_run_onnx_parity_resume_and_eval(tmp_path, capsys):
 
     capsys.readouterr()
     assert main(["eval", "controller", "--policy", str(run / "policy.onnx"), "--episodes", "2", "--num-envs", "2",
-                 "--json", "--config", str(_short_episodes(tmp_path))]) == 0
+                 "--json", "--no-baselines", "--config", str(_short_episodes(tmp_path))]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["episodes"] >= 2 and 0.0 <= out["contact_schedule_agreement"] <= 1.0
+    (row,) = out["rows"]
+    assert row["episodes"] == 2 and 0.0 <= row["contact_schedule_agreement"] <= 1.0
 
 
 def _short_episodes(tmp_path):
@@ -107,7 +111,11 @@ def test_shipped_policy_evaluates_and_bench_runs(tmp_path, capsys):
     assert main(["eval", "controller", "--episodes", "2", "--num-envs", "2", "--json",
                  "--config", str(_short_episodes(tmp_path))]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["policy"].endswith("controller_flat_world.pt") and out["episodes"] >= 2
+    rows = {r["controller"]: r for r in out["rows"]}
+    assert set(rows) == {"policy", "zero", "model_based"} and out["episodes"] == 2
+    assert rows["policy"]["policy"].endswith("controller_flat_world.pt")
+    assert all(r["episodes"] == 2 and r["planned_touchdowns"] == rows["zero"]["planned_touchdowns"] for r in rows.values())
+    assert rows["zero"]["footholds_within_5cm"] in (0.0, None)  # standing still reaches no planned foothold
     assert main(["bench", "controller", "--num-envs", "4", "--steps", "5", "--json"]) == 0
     bench = json.loads(capsys.readouterr().out)
     assert bench["physics_step_ms"] > 0 and "observations" in bench["parts_ms"]

@@ -63,7 +63,8 @@ def test_step_kernel_matches_the_torch_reference():
     totals = torch.full((12,), 2.0, dtype=torch.float64)
     new_counts = counts.clone()
     terms, reward, flags, metrics, means, query = kern.step(state, plan, prev_feet, ep_len, time_s,
-                                                            new_counts, sums, track, totals)
+                                                            new_counts, sums, track, totals,
+                                                            torch.ones(N, dtype=torch.int32))
     torch.testing.assert_close(query[0], targets)
     assert torch.equal(query[1], target_contacts)
     torch.testing.assert_close(query[2], eta)

@@ -45,14 +45,17 @@ def test_demo_writes_its_files_and_sane_figures(tmp_path, capsys):
     assert flat["policy"]["esr"] >= 2 / 3
     assert 5 <= flat["policy"]["mean_phases_to_goal"] <= 200
 
-    policy, zero = summary["controller"]["shipped policy"], summary["controller"]["zero action (baseline)"]
-    for r in (policy, zero):
-        assert r["episodes"] == 8 and r["terrain"] == "flat_world"
+    controller = summary["controller"]
+    rows = {r["controller"]: r for r in controller["rows"]}
+    assert set(rows) == {"policy", "zero", "model_based"} and controller["joint_torque_limit_nm"] == 40.0
+    for r in rows.values():
+        assert r["episodes"] == 16 and r["terrain"] == "flat_world"
+        assert r["planned_touchdowns"] == rows["zero"]["planned_touchdowns"] > 0  # the same plans for every row
         assert 0.0 <= r["contact_schedule_agreement"] <= 1.0 and r["falls_per_minute"] >= 0.0
-    assert zero["policy"] == "zero actions" and policy["policy"].endswith(".pt")
-    # The policy steps: it makes touchdowns where holding the stance makes (almost) none.
-    assert policy["touchdowns"] > 10 * max(zero["touchdowns"], 1)
-    assert 0.0 <= policy["footholds_reached_share"] <= 1.0 and 0.0 < policy["touchdown_error_m"] < 1.0
+    assert rows["policy"]["policy"].endswith(".pt")
+    # Standing still reaches no planned foothold; the model-based controller reaches most.
+    assert rows["zero"]["footholds_within_5cm"] == 0.0
+    assert rows["model_based"]["footholds_within_5cm"] >= 0.8
 
     table = (out / "summary.md").read_text()
     assert table in printed

@@ -56,7 +56,7 @@ def run_bench(cfg: ControllerEnvConfig, steps: int = 100, seed: int = 0) -> dict
     counts, sums, track, totals = (env.contact_count.clone(), env.ep_sums.clone(), env.ep_track.clone(),
                                    env._metric_vec.clone())
     rew = _time(lambda: env.kernels.step(state, env.plan, env.prev_feet, env.episode_length_buf, env.time_s,
-                                         counts, sums, track, totals), steps)
+                                         counts, sums, track, totals, env.touchdowns.counting.clone()), steps)
     obs = _time(lambda: env.kernels.observation(state, env.targets, env.target_contacts, env.eta,
                                                 env.prev_targets), steps)
     # Resets: the expected number per step at the maximum episode length (at least one robot).

@@ -2,7 +2,8 @@
 
     deepgait train controller --terrain flat_world --num-envs 64 --iterations 300 --run-dir runs/gc [--resume]
                               [--plans FILE.npz [--plans-share 0.5]]
-    deepgait eval controller [--policy FILE] --terrain flat_world --episodes 32 [--plans FILE.npz] [--json]
+    deepgait eval controller [--controller policy|zero|model_based] [--policy FILE] --terrain flat_world
+                             --episodes 32 [--plans FILE.npz | --plan-preset NAME] [--no-baselines] [--json]
     deepgait bench controller [--num-envs 64] [--json]
 
 ``train``, ``eval`` and ``bench`` are groups shared with other parts (the planner); this
@@ -58,13 +59,26 @@ def register_train(train_subparsers) -> None:
 
 
 def register_eval(eval_subparsers) -> None:
-    e = eval_subparsers.add_parser("controller", help="foothold tracking metrics of a gait-controller policy")
+    from deepgait_warp.controller.config import plan_presets
+    from deepgait_warp.controller.evaluate import CONTROLLERS
+
+    e = eval_subparsers.add_parser("controller", help="foothold tracking of a gait controller, beside baselines "
+                                                      "on the same plans")
     _common(e, 16)
+    e.add_argument("--controller", default="policy", choices=CONTROLLERS,
+                   help="what tracks the plans: a learned policy (default), zero actions (the default stance "
+                        "held) or the model-based controller")
     e.add_argument("--policy", default=None, help="a .pt checkpoint or .onnx file (default: the shipped flat-world policy)")
     e.add_argument("--episodes", type=int_at_least(1), default=16, help="episodes to run (default 16)")
-    e.add_argument("--zero-policy", action="store_true", help="baseline: zero actions (hold the default stance)")
+    e.add_argument("--no-baselines", action="store_true",
+                   help="evaluate --controller alone (default: zero actions and the model-based controller "
+                        "beside it, same plans and seeds)")
     e.add_argument("--plans", default=None, metavar="FILE.npz",
                    help="track planner rollouts from this file (deepgait plans export) instead of cyclic plans")
+    e.add_argument("--plan-preset", default=None, choices=tuple(plan_presets()),
+                   help="cyclic plans of these settings (default: the [controller.plan] table or 'training')")
+    e.add_argument("--torque-limit-nm", type=float, default=None,
+                   help="joint torque limit in N m (default: the config's, 40)")
     e.add_argument("--json", action="store_true", help="print the metrics as JSON")
     e.set_defaults(func=cmd_eval)
 
@@ -89,6 +103,17 @@ def env_config(args):
     cfg = from_dict(ControllerEnvConfig, data, where="controller")
     cfg = dataclasses.replace(cfg, terrain=args.terrain, num_envs=args.num_envs, device=args.device)
     cfg = _with_plans(cfg, args)
+    preset = getattr(args, "plan_preset", None)
+    if preset is not None:
+        from deepgait_warp.controller.config import plan_presets
+
+        cfg = dataclasses.replace(cfg, plan=dataclasses.replace(
+            plan_presets()[preset], library_path=cfg.plan.library_path, library_share=cfg.plan.library_share))
+    limit = getattr(args, "torque_limit_nm", None)
+    if limit is not None:
+        if not 1.0 <= limit <= 1000.0:
+            raise UserInputError(f"--torque-limit-nm: {limit!r} is out of range; expected 1 to 1000 N m")
+        cfg = dataclasses.replace(cfg, joint_torque_limit_nm=limit)
     _check_terrain(cfg.terrain)
     if cfg.device == "cuda":
         import torch
@@ -177,35 +202,68 @@ def _load(path: str | None):
     return policy
 
 
-def cmd_eval(args) -> int:
-    from deepgait_warp.controller.evaluate import evaluate
+# The figures `deepgait eval controller` prints per row (JSON carries every metric).
+_PRINTED = (("footholds within 5 cm", "footholds_within_5cm", "{:.1%}"),
+            ("planned touchdowns", "planned_touchdowns", "{}"),
+            ("misses", "touchdown_misses", "{}"),
+            ("unplanned", "unplanned_touchdowns", "{}"),
+            ("error median", "touchdown_error_median_m", "{:.3f} m"),
+            ("error p90", "touchdown_error_p90_m", "{:.3f} m"),
+            ("clearance", "swing_clearance_m", "{:.3f} m"),
+            ("contact agreement", "contact_schedule_agreement", "{:.1%}"),
+            ("falls/min", "falls_per_minute", "{:.2f}"),
+            ("torque rms", "joint_torque_rms_nm", "{:.1f} N m"),
+            ("torque peak", "joint_torque_peak_nm", "{:.1f} N m"))
 
-    if args.zero_policy and args.policy is not None:
-        raise UserInputError("--zero-policy: not allowed together with --policy; expected one of them")
+
+def _controller(name: str, policy_path: str | None):
+    """(what evaluate() takes, its label) for a --controller name."""
+    from deepgait_warp.controller.model_based import ModelBasedController
+
+    if name == "zero":
+        return None, "zero actions"
+    if name == "model_based":
+        return ModelBasedController(), "model-based"
+    policy = _load(policy_path)
+    return policy, str(policy.source)
+
+
+def _format(value, fmt: str) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    return fmt.format(value)
+
+
+def cmd_eval(args) -> int:
+    from deepgait_warp.controller.env import ControllerEnv
+    from deepgait_warp.controller.evaluate import CONTROLLERS, evaluate
+
+    if args.policy is not None and args.controller != "policy":
+        raise UserInputError(f"--policy: not allowed with --controller {args.controller}; expected --controller policy")
+    names = [args.controller] + ([] if args.no_baselines else [c for c in CONTROLLERS if c != args.controller])
     with quiet_stdout(args.json):
-        policy = None if args.zero_policy else _load(args.policy)
+        controllers = [(name, *_controller(name, args.policy)) for name in names]
     cfg = env_config(args)
     _cpu_threads(cfg)
+    rows = []
     with quiet_stdout(args.json):
-        out = evaluate(policy, cfg, args.episodes, seed=args.seed)
-    out["policy"] = "zero actions" if policy is None else str(policy.source)
-    out["plans"] = cfg.plan.library_path or None  # None: the cyclic generator
-    out["plans_share"] = cfg.plan.library_share
+        env = ControllerEnv(cfg, seed=args.seed)
+        for name, controller, label in controllers:
+            row = {"controller": name, "policy": label, **evaluate(controller, cfg, args.episodes, seed=args.seed, env=env)}
+            rows.append({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()})
+    out = {"terrain": cfg.terrain, "seed": args.seed, "episodes": rows[0]["episodes"],
+           "plans": cfg.plan.library_path or None, "plans_share": cfg.plan.library_share,
+           "plan_preset": args.plan_preset, "joint_torque_limit_nm": cfg.joint_torque_limit_nm, "rows": rows}
     if args.json:
-        clean = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}
-        print(json.dumps(clean, indent=2))  # NaN (e.g. no touchdowns) becomes null
-    else:
-        print(f"policy {out['policy']} on {out['terrain']}: {out['episodes']} episodes, "
-              f"{out['sim_time_s']:.0f} s robot time")
-        if cfg.plan.library_path:
-            print(f"  plans: {100 * cfg.plan.library_share:.0f} % from {cfg.plan.library_path}")
-        print(f"  footholds reached (5 cm, at touchdown): {out['footholds_reached_share']:.3f} "
-              f"of {out['touchdowns']} touchdowns")
-        print(f"  mean foothold error at touchdown: {out['touchdown_error_m']:.3f} m; "
-              f"grounded stance feet: {out['stance_foothold_error_m']:.3f} m")
-        print(f"  contact-schedule agreement: {out['contact_schedule_agreement']:.3f} "
-              f"(swing feet off the ground when planned: {out['swing_agreement']:.3f})")
-        print(f"  falls per minute: {out['falls_per_minute']:.2f} ({out['falls']} falls)")
+        print(json.dumps(out, indent=2))  # NaN (e.g. no touchdowns) becomes null
+        return 0
+    plans = (f"{100 * cfg.plan.library_share:.0f} % from {cfg.plan.library_path}" if cfg.plan.library_path
+             else f"cyclic ({args.plan_preset or 'config'})")
+    print(f"gait controllers on {cfg.terrain}: {out['episodes']} episodes each, seed {args.seed}, plans {plans}, "
+          f"torque limit {cfg.joint_torque_limit_nm:g} N m (same plans and starts for every row)")
+    for row in rows:
+        figures = ", ".join(f"{label} {_format(row.get(key), fmt)}" for label, key, fmt in _PRINTED)
+        print(f"  {row['policy']}: {figures}")
     return 0
 
 

@@ -13,6 +13,7 @@ Sections:
 - ``TerminationConfig``: attitude limit (``terminations.py``).
 - ``ResetConfig``: initial-state randomisation (``env.py``).
 - ``ObsScaleConfig``: fixed scales applied to observation terms (``observations.py``).
+- ``MetricsConfig``: how planned touchdowns are matched to real ones (``touchdowns.py``).
 """
 
 from __future__ import annotations
@@ -65,6 +66,26 @@ class PlanConfig:
                                      f"({getattr(self, hi)!r}); expected {lo} <= {hi}")
 
 
+def plan_presets() -> dict[str, PlanConfig]:
+    """Named cyclic-plan settings for evaluation (``--plan-preset``): "training" is the generator's
+    default; the others cover the planner's step lengths (0.1-0.3 m) at slow and fast timings."""
+    return {
+        "training": PlanConfig(),
+        # Slow crawl: long four-foot stances, straight, no foothold bias.
+        "slow_crawl": PlanConfig(step_length_min_m=0.10, step_length_max_m=0.20, swing_duration_min_s=0.5,
+                                 swing_duration_max_s=0.5, stance_duration_min_s=0.4, stance_duration_max_s=0.5,
+                                 foothold_bias_m=0.0, turn_max_rad=0.0),
+        # Fast crawl: four-foot stance <= 0.2 s, the planner's step lengths, turning, biased footholds.
+        "fast_crawl": PlanConfig(step_length_min_m=0.10, step_length_max_m=0.30, swing_duration_min_s=0.3,
+                                 swing_duration_max_s=0.45, stance_duration_min_s=0.1, stance_duration_max_s=0.2,
+                                 foothold_bias_m=0.05, turn_max_rad=0.15),
+        # Trot: diagonal pairs, short double support.
+        "trot": PlanConfig(gait="trot", step_length_min_m=0.10, step_length_max_m=0.30, swing_duration_min_s=0.3,
+                           swing_duration_max_s=0.4, stance_duration_min_s=0.05, stance_duration_max_s=0.15,
+                           foothold_bias_m=0.05, turn_max_rad=0.15),
+    }
+
+
 @dataclass
 class RewardConfig:
     """Eq. (4) weights (Table II caption) and term shapes (see docs/controller.md)."""
@@ -113,6 +134,20 @@ class ResetConfig:
 
 
 @dataclass
+class MetricsConfig:
+    """The honest foothold metric (``touchdowns.py``): how a planned touchdown is matched."""
+
+    # A planned touchdown is matched to the foot's first contact within this many seconds of it.
+    touchdown_window_s: float = field(default=0.1, metadata=bounds(0.01, 1.0))
+    # A matched touchdown is within when its horizontal error is at most this.
+    foothold_radius_m: float = field(default=0.05, metadata=bounds(0.001, 1.0))
+    # A contact rise is a touchdown only after a flight this long or a lift this high
+    # (shorter, lower losses of contact are flicker of a loaded foot).
+    min_flight_s: float = field(default=0.02, metadata=bounds(0.0, 1.0))
+    min_lift_m: float = field(default=0.01, metadata=bounds(0.0, 0.5))
+
+
+@dataclass
 class ObsScaleConfig:
     lin_vel: float = field(default=1.0, metadata=bounds(0.0, 100.0))
     ang_vel: float = field(default=0.25, metadata=bounds(0.0, 100.0))
@@ -130,6 +165,9 @@ class ControllerEnvConfig:
     terrain_seed: int = field(default=0, metadata=bounds(0, 2**31 - 1))
     device: str = field(default="cpu", metadata=bounds(choices=("cpu", "cuda")))
     episode_length_s: float = field(default=8.0, metadata=bounds(0.1, 600.0))
+    # Torque limit of every joint drive (N m). ANYmal B's drives give about 40 N m
+    # (docs/controller.md); the simulation's own default is 80.
+    joint_torque_limit_nm: float = field(default=40.0, metadata=bounds(1.0, 1000.0))
     # q* = q_default + action_scale * clip(a, -clip_actions, clip_actions).
     action_scale: float = field(default=0.5, metadata=bounds(0.01, 5.0))
     clip_actions: float = field(default=4.0, metadata=bounds(0.1, 100.0))
@@ -138,6 +176,7 @@ class ControllerEnvConfig:
     termination: TerminationConfig = field(default_factory=TerminationConfig)
     reset: ResetConfig = field(default_factory=ResetConfig)
     obs_scale: ObsScaleConfig = field(default_factory=ObsScaleConfig)
+    metrics: MetricsConfig = field(default_factory=MetricsConfig)
 
     # Fixed by the paper: the policy runs at 100 Hz over a 400 Hz PD loop.
     @property

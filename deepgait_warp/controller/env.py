@@ -17,7 +17,8 @@ base_mass_kg=None)``. ``make_backend`` wraps the project's simulation core
 Observation groups: "actor" and "critic" (the same 67 values, ``observations.OBS_LAYOUT``).
 extras: "time_outs" (N,) bool; "log": per-step means of each reward term and tracking
 metric; "episode": per finished episode, its mean per-step reward terms, length_s, fell,
-touchdown_hit (share of touchdowns within the 5 cm cylinder) and contact_agreement.
+footholds_within_5cm (the honest foothold metric of ``touchdowns.py``: planned touchdowns
+matched to real ones, misses counted as failures) and contact_agreement.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from deepgait_warp.controller.phase_plan import HeightFn, PhasePlan, generate_cy
 from deepgait_warp.controller.plan_library import load_plan_library
 from deepgait_warp.controller.rewards import TERMS
 from deepgait_warp.controller.step_kernels import StepKernels
+from deepgait_warp.controller.touchdowns import TouchdownTracker
 from deepgait_warp.robot.kinematics import inverse_kinematics
 from deepgait_warp.sim.sensing import quat_to_rotmat
 
@@ -41,7 +43,9 @@ try:  # rsl-rl's abstract base; the env works without it too
 except ImportError:  # pragma: no cover
     VecEnv = object
 
-METRICS = ("touchdowns", "touchdown_hits", "touchdown_err_sum", "agree_sum", "agree_count",
+# Sums of the step kernel. "contact_rises" counts every rise of a contact flag, planned or not
+# (the honest, plan-matched figures come from ``touchdowns.TouchdownTracker``).
+METRICS = ("contact_rises", "rises_on_target", "rise_error_sum", "agree_sum", "agree_count",
            "swing_open_sum", "swing_count", "falls", "episodes", "sim_time_s", "stance_err_sum",
            "stance_err_count")
 
@@ -60,7 +64,8 @@ def make_backend(cfg: ControllerEnvConfig, seed: int = 0):
     mass, shank = cfg.reset.base_mass_kg or None, cfg.reset.shank_length_m or None
     from deepgait_warp.controller.sim_backend import SimBackend
 
-    return SimBackend(cfg.terrain, cfg.num_envs, cfg.device, seed=seed, base_mass_kg=mass, shank_length_m=shank)
+    return SimBackend(cfg.terrain, cfg.num_envs, cfg.device, seed=seed, base_mass_kg=mass, shank_length_m=shank,
+                      joint_torque_limit_nm=cfg.joint_torque_limit_nm)
 
 
 class ControllerEnv(VecEnv):
@@ -107,6 +112,11 @@ class ControllerEnv(VecEnv):
             s0 = self.backend.read_state()
             rel = s0.feet_w - s0.base_pos_w.unsqueeze(1)
             self._stance_feet_b = torch.einsum("nji,nkj->nki", s0.base_rot_w, rel)[0].clone()
+        self.touchdowns = TouchdownTracker(
+            n, dev, dt_s=self.dt, episode_length_s=cfg.episode_length_s,
+            window_s=cfg.metrics.touchdown_window_s, radius_m=cfg.metrics.foothold_radius_m,
+            skip_s=cfg.reset.metrics_skip_s, stance_height_m=float(-self._stance_feet_b[:, 2].mean()),
+            min_flight_s=cfg.metrics.min_flight_s, min_lift_m=cfg.metrics.min_lift_m)
         self.plan: PhasePlan | None = None
         self.reset_idx(torch.arange(n, device=dev))
         self.state = self.backend.read_state()
@@ -130,7 +140,8 @@ class ControllerEnv(VecEnv):
         # Plan query, rewards, terminations, contact counters and metrics of all robots in one kernel.
         _, reward, flag_cols, _, step_means, query = self.kernels.step(
             state, self.plan, self.prev_feet, self.episode_length_buf, self.time_s,
-            self.contact_count, self.ep_sums, self.ep_track, self._metric_vec)
+            self.contact_count, self.ep_sums, self.ep_track, self._metric_vec, self.touchdowns.counting)
+        self.touchdowns.update(state, self.plan, self.time_s, flag_cols)
         flags = self._flags(flag_cols)
         log = self._log(step_means)
 
@@ -218,6 +229,17 @@ class ControllerEnv(VecEnv):
         self.contact_count[env_ids] = 0
         self.ep_sums[env_ids] = 0.0
         self.ep_track[env_ids] = 0.0
+        self.touchdowns.reset(env_ids)
+
+    def restart(self, seed: int) -> None:
+        """All robots start afresh from a generator seeded with ``seed`` (poses, joints, plans):
+        the same seed gives the same starts whatever happened before (evaluation rounds)."""
+        self.gen.manual_seed(int(seed))
+        self.reset_idx(torch.arange(self.num_envs, device=self.device))
+        self.state = self.backend.read_state()
+        self.prev_feet = self.state.feet_w.clone()
+        self._refresh_targets()
+        self.obs = self._observe()
 
     def _library_plans(self, m: int, xy: torch.Tensor, yaw: torch.Tensor):
         """Which of ``m`` resets draw a library plan ((M,) bool, from ``self.gen``), their plans, and
@@ -238,6 +260,7 @@ class ControllerEnv(VecEnv):
         ids = torch.arange(self.num_envs, device=self.device) if env_ids is None else env_ids
         self.plan.assign(ids, plan)
         self.time_s[ids] = 0.0
+        self.touchdowns.reset(ids)
         self._refresh_targets()
         self.obs = self._observe()
 
@@ -282,22 +305,21 @@ class ControllerEnv(VecEnv):
         out = {f"{k}_per_step": sums[:, i] for i, k in enumerate(TERMS)}
         out["length_s"] = steps * self.dt
         out["fell"] = flags["terminated"][ids].float()
-        track = self.ep_track[ids]
-        out["contact_agreement"] = track[:, 2] / steps
-        td = track[:, 0]
-        has = td > 0
-        if has.any():
-            out["touchdown_hit"] = track[:, 1][has] / td[has]
+        out["contact_agreement"] = self.ep_track[ids][:, 2] / steps
+        shares = self.touchdowns.episode_shares(ids)
+        if shares.numel():
+            out["footholds_within_5cm"] = shares
         return out
 
     def tracking_summary(self) -> dict[str, float]:
-        """The evaluation metrics accumulated since construction (or ``reset_metrics``)."""
+        """The evaluation metrics accumulated since construction (or ``reset_metrics``): the
+        honest foothold metric and its companions (``TouchdownTracker.summary``), then the step
+        kernel's contact-schedule, stance and fall figures."""
         m = dict(zip(METRICS, self._metric_vec.tolist()))
         minutes = m["sim_time_s"] / 60.0
         return {
-            "touchdowns": int(m["touchdowns"]),
-            "footholds_reached_share": m["touchdown_hits"] / m["touchdowns"] if m["touchdowns"] else float("nan"),
-            "touchdown_error_m": m["touchdown_err_sum"] / m["touchdowns"] if m["touchdowns"] else float("nan"),
+            **self.touchdowns.summary(),
+            "contact_rises": int(m["contact_rises"]),
             "stance_foothold_error_m": (m["stance_err_sum"] / m["stance_err_count"]
                                         if m["stance_err_count"] else float("nan")),
             "contact_schedule_agreement": m["agree_sum"] / m["agree_count"] if m["agree_count"] else float("nan"),
@@ -314,4 +336,11 @@ class ControllerEnv(VecEnv):
 
     def reset_metrics(self) -> None:
         self._metric_vec.zero_()
+        self.touchdowns.clear()
+
+    @property
+    def counting(self) -> torch.Tensor:
+        """(N,) int32: robots whose steps the metrics count (1) or leave out (0); evaluation
+        sets a robot's to 0 after its first episode."""
+        return self.touchdowns.counting
 

@@ -1,22 +1,37 @@
-"""Evaluate a gait-controller policy: tracking metrics over a number of episodes.
+"""Evaluate gait controllers on the same plans: the honest foothold metric and its companions.
 
-Metrics (accumulated by ``ControllerEnv``; touchdowns in the first ``metrics_skip_s``
-of an episode, the drop onto the initial footholds, are not counted):
+Protocol: episodes run in rounds of ``num_envs`` robots. Every round starts all robots at once
+from a generator seeded by (seed, round), so every controller evaluated with the same seed
+meets the same spawn poses and plans; each robot counts its first episode of the round only
+(a robot that falls is reset by the environment but left out from then on). A round lasts one
+episode length.
 
-- footholds_reached_share: touchdowns (a foot's contact flag rising) with the foot inside
-  the 5 cm cylinder of its target foothold, over all touchdowns;
+Metrics (``ControllerEnv.tracking_summary``; touchdowns in the first ``metrics_skip_s`` of an
+episode, the drop onto the initial footholds, are not counted):
+
+- footholds_within_5cm: planned touchdowns matched to a real touchdown within +-window_s and
+  within 5 cm horizontally, over all planned touchdowns (misses, and the touchdowns a fall
+  cut off, count as failures; ``touchdowns.py``);
+- touchdown_error_median_m / _p90_m / _mean_m: horizontal error of the matched touchdowns;
+- touchdown_misses, lost_to_falls, unplanned_touchdowns (contact rises no plan asked for);
+- swing_clearance_m, base_height_deviation_rms_m, base_tilt_mean_deg,
+  joint_torque_rms_nm / _peak_nm;
 - contact_schedule_agreement: share of (step, foot) pairs with c_k == c*_k (standing still
   scores about 0.8 on a crawl plan, whose feet are grounded most of the time);
 - swing_agreement: share of (step, foot) pairs with an open target contact where the foot
   is indeed off the ground (standing still scores 0);
 - falls_per_minute: terminations (attitude or body contact) per minute of robot time;
-- touchdown_error_m: mean xy distance foot-to-target at touchdown;
 - stance_foothold_error_m: mean xy distance of grounded feet whose target is closed.
+
+Controllers: a policy (callable on the TensorDict observation), ``None`` for zero actions
+(the default stance held), or anything with ``for_env(env)`` returning such a callable (the
+model-based controller, ``CONTROLLERS``).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from pathlib import Path
 
@@ -27,6 +42,8 @@ from deepgait_warp.controller.observations import OBS_DIM
 from deepgait_warp.errors import UserInputError
 
 SHIPPED_POLICY = Path(__file__).resolve().parent.parent / "policies" / "controller_flat_world.pt"
+# The controllers `deepgait eval controller --controller` names (besides a policy file).
+CONTROLLERS = ("policy", "zero", "model_based")
 
 
 def check_policy_layout(policy) -> None:
@@ -39,28 +56,39 @@ def check_policy_layout(policy) -> None:
         raise UserInputError(f"--policy: {str(policy.source)!r} is a {meta.get('kind')!r} policy; expected a controller one")
 
 
-def evaluate(policy, cfg: ControllerEnvConfig, episodes: int, seed: int = 0, env=None) -> dict:
-    """Run ``policy`` (callable on TensorDict obs, or None for zero actions = default stance)
-    until ``episodes`` episodes have ended; return the tracking metrics."""
+def round_seed(seed: int, round_index: int) -> int:
+    """The generator seed of evaluation round ``round_index`` (round 0: ``seed`` itself)."""
+    return int(seed) if round_index == 0 else (int(seed) * 1_000_003 + round_index) % (2**63 - 1)
+
+
+def evaluate(controller, cfg: ControllerEnvConfig, episodes: int, seed: int = 0, env=None) -> dict:
+    """Run ``controller`` (module doc) for ``episodes`` counted episodes; return the metrics."""
     from deepgait_warp.controller.env import ControllerEnv
 
     if episodes < 1:
         raise UserInputError(f"--episodes: {episodes} is not allowed; expected an integer >= 1")
     env = env if env is not None else ControllerEnv(cfg, seed=seed)
+    act = controller.for_env(env) if hasattr(controller, "for_env") else controller
+    n = env.num_envs
+    rounds = math.ceil(episodes / n)
     env.reset_metrics()
-    obs = env.get_observations()
-    ended, steps = 0, 0
     t0 = time.monotonic()
-    max_steps = env.max_episode_length * (episodes // env.num_envs + 2)
+    steps, counted = 0, 0
     with torch.inference_mode():
-        while ended < episodes and steps < max_steps:
-            actions = torch.zeros(env.num_envs, env.num_actions, device=env.device) if policy is None \
-                else policy(obs)
-            obs, _, dones, _ = env.step(actions)
-            ended += int(dones.sum())
-            steps += 1
+        for r in range(rounds):
+            env.restart(round_seed(seed, r))
+            take = min(n, episodes - counted)
+            env.counting.zero_()
+            env.counting[:take] = 1
+            obs = env.get_observations()
+            for _ in range(env.max_episode_length):
+                actions = (torch.zeros(n, env.num_actions, device=env.device) if act is None else act(obs))
+                obs, _, dones, _ = env.step(actions)
+                env.counting[dones] = 0
+                steps += 1
+            counted += take
     out = env.tracking_summary()
-    out.update({"episodes": ended, "steps": steps, "num_envs": env.num_envs, "terrain": cfg.terrain,
+    out.update({"episodes": counted, "rounds": rounds, "steps": steps, "num_envs": n, "terrain": cfg.terrain,
                 "wall_s": time.monotonic() - t0})
     return out
 

@@ -29,11 +29,13 @@ class SimBackend:
     foot_point_height_m = ANYMAL_B.foot_radius_m
 
     def __init__(self, terrain: str, num_envs: int, device: str = "cpu", seed: int = 0,
-                 base_mass_kg: float | None = None, shank_length_m: float | None = None):
-        from deepgait_warp.sim import Sim
+                 base_mass_kg: float | None = None, shank_length_m: float | None = None,
+                 joint_torque_limit_nm: float | None = None):
+        from deepgait_warp.sim import Sim, SimConfig
 
         backend = "mujoco_c" if device == "cpu" else "mujoco_warp"
-        self.sim = Sim(terrain, num_envs=num_envs, backend=backend, device=device, seed=seed,
+        config = SimConfig() if joint_torque_limit_nm is None else SimConfig(effort_limit_nm=joint_torque_limit_nm)
+        self.sim = Sim(terrain, num_envs=num_envs, backend=backend, device=device, seed=seed, config=config,
                        base_mass_kg=base_mass_kg, shank_length_m=shank_length_m)
         self.terrain = self.sim.terrain
         self.num_envs = self.sim.num_envs

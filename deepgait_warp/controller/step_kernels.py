@@ -63,7 +63,7 @@ def _step_kernel(
     slip_min_updates: int,
     contact_count: wp.array2d(dtype=wp.int32), episode_sums: wp.array2d(dtype=wp.float32),
     episode_track: wp.array2d(dtype=wp.float32), total_metrics: wp.array(dtype=wp.float64),
-    step_sums: wp.array(dtype=wp.float32),
+    counting: wp.array(dtype=wp.int32), step_sums: wp.array(dtype=wp.float32),
     terms: wp.array2d(dtype=wp.float32), reward: wp.array(dtype=wp.float32), flags: wp.array2d(dtype=wp.int32),
     metrics: wp.array2d(dtype=wp.float32), targets: wp.array2d(dtype=wp.float32),
     target_contacts: wp.array2d(dtype=wp.bool), eta: wp.array(dtype=wp.float32),
@@ -176,8 +176,9 @@ def _step_kernel(
     episode_track[i, 0] = episode_track[i, 0] + touchdowns
     episode_track[i, 1] = episode_track[i, 1] + hits
     episode_track[i, 2] = episode_track[i, 2] + 0.25 * agree_n
-    for k in range(12):
-        wp.atomic_add(total_metrics, k, wp.float64(metrics[i, k]))
+    if counting[i] != 0:
+        for k in range(12):
+            wp.atomic_add(total_metrics, k, wp.float64(metrics[i, k]))
     wp.atomic_add(step_sums, 7, 0.25 * agree_n)
     wp.atomic_add(step_sums, 8, wp.where(terminated, 1.0, 0.0))
 
@@ -277,12 +278,13 @@ class StepKernels:
         return self._wp[name]
 
     def step(self, state: RobotState, plan, prev_feet, episode_length, time_s,
-             contact_count, episode_sums, episode_track, total_metrics):
+             contact_count, episode_sums, episode_track, total_metrics, counting):
         """Rewards etc. of one step at the plan's targets for ``time_s`` (``plan``: a
         ``phase_plan.PhasePlan``; its query runs in the kernel). Updates in place: ``contact_count`` (N,4) int32,
         ``episode_sums`` (N,7) (each reward term), ``episode_track`` (N,3) (touchdowns, touchdowns
         on target, contact agreement) and ``total_metrics`` (12,) float64 (env.METRICS sums over
-        robots and steps). Returns (terms (N,7), reward (N,), flags (N,4) int32, metrics (N,12),
+        robots and steps, robots whose ``counting`` (N,) int32 is 0 left out). Returns (terms (N,7),
+        reward (N,), flags (N,4) int32, metrics (N,12),
         step means (9,): the 7 terms, contact agreement, terminated share, (targets (N,4,3),
         target contacts (N,4), eta (N,)) of the plan query); the reward is a fresh tensor, the
         others are buffers valid until the next call."""
@@ -297,7 +299,8 @@ class StepKernels:
             skip, w["weights"], w["shape"], slip_min,
             self._view("contact_count", contact_count), self._view("episode_sums", episode_sums),
             self._view("episode_track", episode_track), self._view("total_metrics", total_metrics),
-            w["step_sums"], w["terms"], w["reward"], w["flags"], w["metrics"], w["targets"], w["target_contacts"],
+            self._view("counting", counting), w["step_sums"], w["terms"], w["reward"], w["flags"], w["metrics"],
+            w["targets"], w["target_contacts"],
             w["eta"]])
         out = self._out
         query = (out["targets"], out["target_contacts"], out["eta"])

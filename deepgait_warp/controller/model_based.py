@@ -1,0 +1,204 @@
+"""A model-based gait controller: swing curves and a shifting base frame through the leg IK.
+
+It tracks the same phase plans as a learned controller and drives the same joint PD, so it is
+both a baseline for the learned Gait Controller and a controller of its own
+(``--controller model_based``). Per policy step, for every robot at once:
+
+- **desired base frame**: for each plan phase p, a support point: the mean of the target
+  footholds of the feet in contact in both p and p+1 (the support the robot keeps while the
+  next foot moves), pulled from the centre of all four targets towards it by
+  ``support_shift``; the desired base xy moves from phase p-1's point to phase p's over
+  phase p (smoothstep in its phase variable), its yaw follows the line from the hind to the
+  front feet, its height the mean foothold height plus the default stance's base height;
+- **stance feet** (target contact closed) are held at their anchor (where the foot touched
+  down, or the planned foothold until it has) expressed in the *desired* base frame, so that
+  the leg joints move the base; a leg that has just become a stance leg is blended from the
+  measured into the desired frame over ``stance_blend_s``, so that its target does not jump;
+- **swing feet** follow a lift-apex-touchdown curve from where they lifted off to their
+  target foothold over the swing's planned interval (smoothstep horizontally, ``swing_bump``
+  of ``clearance_m`` plus half the height difference vertically), expressed in the *measured*
+  base frame, so that the foot follows its curve in the world whatever the base does;
+- joint targets from the batched inverse kinematics (``robot/kinematics.py``), returned as the
+  environment's actions ``(q* - q_default) / action_scale``.
+
+It reads the plan and the robot's measured base pose and contacts from the environment (a
+privileged view a policy does not get); it has no state but the anchors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+
+from deepgait_warp.config import bounds
+from deepgait_warp.phases import rpy_to_matrix
+from deepgait_warp.robot.kinematics import inverse_kinematics
+
+
+@dataclass
+class ModelBasedConfig:
+    # Share of the way from the four targets' centre to the kept support's centre (0: no shift).
+    support_shift: float = field(default=0.4, metadata=bounds(0.0, 1.0))
+    # Swing-foot apex above the higher of its lift-off and touchdown points.
+    clearance_m: float = field(default=0.08, metadata=bounds(0.0, 0.4))
+    # Stance and landing targets this far below the foothold (keeps the foot pressed on the ground).
+    press_m: float = field(default=0.01, metadata=bounds(0.0, 0.1))
+    # Desired base height above the default stance's (positive: straighter legs, less knee torque).
+    base_height_offset_m: float = field(default=0.0, metadata=bounds(-0.15, 0.15))
+    # Roll and pitch of the desired base frame: level (1) or the measured ones (0).
+    attitude_correction: float = field(default=0.5, metadata=bounds(0.0, 1.0))
+    # A new stance leg moves from the measured to the desired base frame over this time.
+    stance_blend_s: float = field(default=0.2, metadata=bounds(0.0, 2.0))
+
+
+def smoothstep(s: torch.Tensor) -> torch.Tensor:
+    s = s.clamp(0.0, 1.0)
+    return s * s * (3.0 - 2.0 * s)
+
+
+def swing_bump(s: torch.Tensor) -> torch.Tensor:
+    """Swing height profile in [0, 1] over swing progress s: 27/4 s (1-s)^2, a quick lift (slope
+    6.75 at lift-off), its apex at s = 1/3 and a soft landing (zero slope at touchdown)."""
+    s = s.clamp(0.0, 1.0)
+    return 6.75 * s * (1.0 - s) * (1.0 - s)
+
+
+def _gather_phase(x: torch.Tensor, phase: torch.Tensor) -> torch.Tensor:
+    """x (N, P, 4, ...) at per-(robot, foot) phase indices (N, 4) -> (N, 4, ...)."""
+    idx = phase.view(*phase.shape, *([1] * (x.dim() - 3)))
+    idx = idx.unsqueeze(1).expand(x.shape[0], 1, 4, *x.shape[3:])
+    return torch.gather(x, 1, idx).squeeze(1)
+
+
+def support_points(plan, shift: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Per phase (N, P): the desired base xy (N, P, 2), yaw (N, P) and mean target-foothold z (N, P)."""
+    targets, contacts = plan.targets, plan.contacts
+    kept = contacts & torch.cat([contacts[:, 1:], contacts[:, -1:]], dim=1)      # closed in p and p+1
+    kept = torch.where(kept.sum(-1, keepdim=True) >= 2, kept, torch.ones_like(kept))
+    w = kept.float().unsqueeze(-1)
+    support = (targets[..., :2] * w).sum(2) / w.sum(2)
+    centre = targets[..., :2].mean(2)
+    xy = centre + shift * (support - centre)
+    front, hind = targets[:, :, :2, :2].mean(2), targets[:, :, 2:, :2].mean(2)
+    axis = front - hind
+    yaw = torch.atan2(axis[..., 1], axis[..., 0])
+    return xy, yaw, targets[..., 2].mean(2)
+
+
+class ModelBasedController:
+    """Bound to one ``ControllerEnv`` (``for_env``); called like a policy (the observation is unused)."""
+
+    def __init__(self, cfg: ModelBasedConfig | None = None):
+        self.cfg = cfg or ModelBasedConfig()
+        self.env = None
+
+    def for_env(self, env) -> "ModelBasedController":
+        bound = ModelBasedController(self.cfg)
+        bound.env = env
+        n = env.num_envs
+        bound.anchor = torch.zeros(n, 4, 3, device=env.device)
+        bound.anchored = torch.zeros(n, 4, dtype=torch.bool, device=env.device)
+        bound.liftoff = torch.zeros(n, 4, 3, device=env.device)
+        bound.lifted_from_anchor = torch.zeros(n, 4, dtype=torch.bool, device=env.device)
+        bound.closed_before = torch.ones(n, 4, dtype=torch.bool, device=env.device)
+        bound.base_height_m = float(-env._stance_feet_b[:, 2].mean())
+        shank = env.cfg.reset.shank_length_m
+        bound.shank_length_m = shank if shank else None
+        return bound
+
+    def joint_targets(self) -> torch.Tensor:
+        """q* (N, 12) for the environment's current state, plan and clocks."""
+        env, cfg = self.env, self.cfg
+        plan, state = env.plan, env.state
+        n, p = plan.num_envs, plan.num_phases
+        dev = env.device
+        rows = torch.arange(n, device=dev)
+        t = env.time_s + plan.t0
+        end = plan.phase_end
+        start = end - plan.durations
+        idx = (end <= t.unsqueeze(1)).sum(1).clamp(max=p - 1)
+        eta = ((t - start[rows, idx]) / plan.durations[rows, idx].clamp(min=1e-6)).clamp(0.0, 1.0)
+        contacts = plan.contacts
+        closed = contacts[rows, idx]                                                     # (N, 4)
+
+        # Swing intervals: from the end of the last closed phase to the start of the next one.
+        phase = torch.arange(p, device=dev).view(1, p, 1).expand(n, p, 4)
+        last_closed = torch.cummax(torch.where(contacts, phase, -1), dim=1).values
+        last_open = torch.cummax(torch.where(contacts, -1, phase), dim=1).values
+        next_closed = torch.flip(torch.cummin(torch.flip(torch.where(contacts, phase, p), [1]), 1).values, [1])
+        at = lambda x: x[rows, idx]  # noqa: E731  (N, P, 4) -> (N, 4) at the current phase
+        lc, lo, nc = at(last_closed), at(last_open), at(next_closed)
+        end4 = end.unsqueeze(-1).expand(n, p, 4)
+        start4 = start.unsqueeze(-1).expand(n, p, 4)
+        swing_t0 = torch.where(lc >= 0, torch.gather(end4, 1, lc.clamp(min=0).unsqueeze(1)).squeeze(1),
+                               start[:, :1].expand(n, 4))
+        swing_t1 = torch.where(nc < p, torch.gather(start4, 1, nc.clamp(max=p - 1).unsqueeze(1)).squeeze(1),
+                               end[:, -1:].expand(n, 4))
+        stance_t0 = torch.where(lo >= 0, torch.gather(end4, 1, lo.clamp(min=0).unsqueeze(1)).squeeze(1),
+                                torch.full_like(swing_t0, -1e6))
+        landing = plan.targets[rows, idx]                                                # (N, 4, 3)
+
+        # Stance anchors: where the foot touched down during this stance (else the planned foothold);
+        # a swing starts from the anchor of the stance before it.
+        fresh = (env.time_s <= 0.0).unsqueeze(1)
+        lifting = self.closed_before & ~closed & ~fresh
+        self.liftoff = torch.where(lifting.unsqueeze(-1), self.anchor, self.liftoff)
+        self.lifted_from_anchor = torch.where(lifting, self.anchored, self.lifted_from_anchor & ~fresh)
+        liftoff = torch.where(self.lifted_from_anchor.unsqueeze(-1), self.liftoff,
+                              _gather_phase(plan.footholds, lc.clamp(min=0)))            # (N, 4, 3)
+        self.anchored &= closed & ~fresh
+        grounded = closed & state.contacts.bool()
+        touch = grounded & ~self.anchored
+        self.anchor = torch.where(touch.unsqueeze(-1), state.feet_w, self.anchor)
+        self.anchored |= touch
+        self.closed_before = closed.clone()
+
+        # Swing curve (world).
+        s = ((t.unsqueeze(1) - swing_t0) / (swing_t1 - swing_t0).clamp(min=1e-3)).clamp(0.0, 1.0)
+        h = smoothstep(s)
+        curve = liftoff + (landing - liftoff) * h.unsqueeze(-1)
+        dz = (landing[..., 2] - liftoff[..., 2]).abs()
+        curve[..., 2] = curve[..., 2] + (cfg.clearance_m + 0.5 * dz) * swing_bump(s) - cfg.press_m * h
+
+        planned = plan.footholds[rows, idx]
+        stance_w = torch.where(self.anchored.unsqueeze(-1), self.anchor, planned)
+        stance_w = stance_w - torch.tensor([0.0, 0.0, cfg.press_m], device=dev)
+
+        # Desired base frame.
+        sup_xy, sup_yaw, sup_z = support_points(plan, cfg.support_shift)
+        prev = (idx - 1).clamp(min=0)
+        e = smoothstep(eta)
+        xy_d = sup_xy[rows, prev] + (sup_xy[rows, idx] - sup_xy[rows, prev]) * e.unsqueeze(1)
+        dyaw = torch.remainder(sup_yaw[rows, idx] - sup_yaw[rows, prev] + torch.pi, 2 * torch.pi) - torch.pi
+        yaw_d = sup_yaw[rows, prev] + dyaw * e
+        z_d = sup_z[rows, prev] + (sup_z[rows, idx] - sup_z[rows, prev]) * e + self.base_height_m + cfg.base_height_offset_m
+        base_d = torch.cat([xy_d, z_d.unsqueeze(1)], 1)
+        rot_d = self._desired_rotation(yaw_d, state.base_rot_w)
+
+        def in_frame(points_w, rot, origin):  # world points (N,4,3) in a base frame
+            return torch.einsum("nji,nkj->nki", rot, points_w - origin.unsqueeze(1))
+
+        base, rot = state.base_pos_w, state.base_rot_w
+        stance_desired = in_frame(stance_w, rot_d, base_d)
+        stance_measured = in_frame(stance_w, rot, base)
+        blend = ((t.unsqueeze(1) - stance_t0) / max(cfg.stance_blend_s, 1e-6)).clamp(0.0, 1.0).unsqueeze(-1)
+        stance_b = stance_measured + (stance_desired - stance_measured) * blend
+        swing_b = in_frame(curve, rot, base)
+        feet_b = torch.where(closed.unsqueeze(-1), stance_b, swing_b)
+        q, _ = inverse_kinematics(feet_b, self.shank_length_m)
+        return q.to(torch.float32)
+
+    def _desired_rotation(self, yaw_d: torch.Tensor, rot_w: torch.Tensor) -> torch.Tensor:
+        """(N, 3, 3): yaw ``yaw_d``, roll and pitch the measured ones scaled by 1 - attitude_correction."""
+        keep = 1.0 - self.cfg.attitude_correction
+        roll = torch.atan2(rot_w[:, 2, 1], rot_w[:, 2, 2]) * keep
+        pitch = torch.asin((-rot_w[:, 2, 0]).clamp(-1.0, 1.0)) * keep
+        return rpy_to_matrix(torch.stack([roll, pitch, yaw_d], 1))
+
+    def __call__(self, obs=None) -> torch.Tensor:
+        env = self.env
+        if env is None:
+            raise RuntimeError("ModelBasedController: bind it to an environment with for_env(env) first")
+        q = self.joint_targets()
+        return (q - env.default_joint_pos) / env.cfg.action_scale

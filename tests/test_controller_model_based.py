@@ -1,0 +1,57 @@
+"""The model-based controller (controller/model_based.py) and the same-plans evaluation protocol."""
+
+import torch
+
+from deepgait_warp.controller.config import ControllerEnvConfig, plan_presets
+from deepgait_warp.controller.env import ControllerEnv
+from deepgait_warp.controller.evaluate import evaluate
+from deepgait_warp.controller.model_based import ModelBasedController, support_points, swing_bump
+from deepgait_warp.controller.phase_plan import PhasePlan
+
+FEET = torch.tensor([[0.45, 0.25, 0.03], [0.45, -0.25, 0.03], [-0.45, 0.25, 0.03], [-0.45, -0.25, 0.03]])
+
+
+def test_swing_bump_lifts_quickly_and_lands_softly():
+    s = torch.tensor([0.0, 1 / 3, 1.0, 0.05, 0.95])
+    b = swing_bump(s)
+    assert b[0] == 0 and abs(float(b[1]) - 1.0) < 1e-6 and b[2] == 0
+    assert b[3] > 4 * b[4]  # 5 % into the swing the foot is far higher than 5 % before landing
+
+
+def test_support_point_moves_into_the_triangle_that_stays_on_the_ground():
+    contacts = torch.ones(1, 3, 4, dtype=torch.bool)
+    contacts[0, 1, 2] = False  # LH swings in phase 1
+    plan = PhasePlan.build(FEET.expand(1, 3, 4, 3).clone(), contacts, torch.ones(1, 3))
+    xy, yaw, z = support_points(plan, shift=1.0)
+    centroid = FEET[[0, 1, 3], :2].mean(0)  # LF, RF, RH: kept through phases 0 -> 1 and during 1
+    assert torch.allclose(xy[0, 0], centroid) and torch.allclose(xy[0, 1], centroid)
+    assert torch.allclose(xy[0, 2], torch.zeros(2), atol=1e-6)  # last phase: all four kept, the centre
+    assert torch.allclose(yaw, torch.zeros(1, 3)) and torch.allclose(z, torch.full((1, 3), 0.03))
+    half, _, _ = support_points(plan, shift=0.5)
+    assert torch.allclose(half[0, 0], 0.5 * centroid)
+
+
+def test_every_controller_meets_the_same_plans_and_starts():
+    cfg = ControllerEnvConfig(num_envs=3, episode_length_s=0.5)
+    env = ControllerEnv(cfg, seed=5)
+    env.restart(42)
+    first = (env.plan.footholds.clone(), env.state.base_pos_w.clone())
+    for _ in range(5):
+        env.step(0.5 * torch.randn(3, 12))
+    env.restart(42)
+    assert torch.equal(env.plan.footholds, first[0]) and torch.allclose(env.state.base_pos_w, first[1])
+    zero = evaluate(None, cfg, 5, seed=9, env=env)
+    model_based = evaluate(ModelBasedController(), cfg, 5, seed=9, env=env)
+    assert zero["episodes"] == model_based["episodes"] == 5 and zero["rounds"] == 2
+    assert zero["planned_touchdowns"] == model_based["planned_touchdowns"]
+
+
+def test_model_based_controller_places_slow_crawl_footholds_at_the_real_torque_limit():
+    cfg = ControllerEnvConfig(num_envs=12, plan=plan_presets()["slow_crawl"], joint_torque_limit_nm=40.0)
+    out = evaluate(ModelBasedController(), cfg, 12, seed=21)
+    assert out["planned_touchdowns"] >= 80
+    assert out["footholds_within_5cm"] >= 0.9 and out["falls"] == 0
+    assert out["touchdown_error_median_m"] <= 0.02 and out["swing_clearance_m"] >= 0.03
+    assert out["joint_torque_peak_nm"] <= 40.0 + 1e-3
+    zero = evaluate(None, cfg, 12, seed=21)
+    assert zero["planned_touchdowns"] == out["planned_touchdowns"] and zero["footholds_within_5cm"] == 0.0
