@@ -12,7 +12,7 @@ import torch
 from deepgait_warp.controller.config import ControllerEnvConfig
 from deepgait_warp.controller.observations import RobotState, build_observation
 from deepgait_warp.controller.phase_plan import PhasePlan
-from deepgait_warp.controller.rewards import TERMS, reward_terms, total_reward
+from deepgait_warp.controller.rewards import STEP_TERMS, reward_terms, total_reward
 from deepgait_warp.controller.step_kernels import StepKernels
 from deepgait_warp.controller.terminations import terminations
 from deepgait_warp.sim.sensing import quat_to_rotmat
@@ -58,7 +58,7 @@ def test_step_kernel_matches_the_torch_reference():
     _, targets, target_contacts, eta = plan.query(time_s)
     ep_len = torch.randint(cfg.max_episode_length - 3, cfg.max_episode_length + 2, (N,), generator=gen)
     kern = StepKernels(cfg, N, torch.device("cpu"), torch.zeros(12))
-    sums = torch.ones(N, len(TERMS))
+    sums = torch.ones(N, len(STEP_TERMS))
     track = torch.ones(N, 3)
     totals = torch.full((12,), 2.0, dtype=torch.float64)
     new_counts = counts.clone()
@@ -74,7 +74,7 @@ def test_step_kernel_matches_the_torch_reference():
     assert torch.equal(new_counts, ref_counts)
     foot_vel = (state.feet_w - prev_feet) / cfg.policy_dt_s
     ref = reward_terms(state, targets, target_contacts, foot_vel, ref_counts.long(), cfg.reward)
-    for i, k in enumerate(TERMS):
+    for i, k in enumerate(STEP_TERMS):
         torch.testing.assert_close(terms[:, i], ref[k], rtol=1e-4, atol=1e-4, msg=k)
         assert ref[k].abs().sum() > 0, k   # every term is exercised
     torch.testing.assert_close(reward, total_reward(ref, cfg.reward), rtol=1e-4, atol=1e-4)

@@ -9,7 +9,7 @@ from deepgait_warp.controller.config import ObsScaleConfig, RewardConfig, Termin
 from deepgait_warp.controller.observations import (OBS_DIM, OBS_LAYOUT, RobotState, build_observation,
                                                    foothold_errors_b, gravity_axis_b, height_above_stance,
                                                    obs_slices)
-from deepgait_warp.controller.rewards import TERMS, reach_flags, reward_terms, tilt_angle, total_reward
+from deepgait_warp.controller.rewards import STEP_TERMS, reach_flags, reward_terms, tilt_angle, total_reward
 from deepgait_warp.controller.terminations import terminations
 
 FEET_B = torch.tensor([[0.45, 0.25, -0.45], [0.45, -0.25, -0.45], [-0.45, 0.25, -0.45], [-0.45, -0.25, -0.45]])
@@ -115,7 +115,7 @@ def test_perfect_tracking_state_gets_max_foothold_and_contact_reward_and_no_pena
     assert t["r_tc"] == pytest.approx(torch.full((2,), 4 * cfg.w_tc))
     for k in ("r_sw", "r_sl", "r_t", "r_v", "r_a"):
         assert torch.all(t[k] == 0), k
-    assert set(t) == set(TERMS)
+    assert set(t) == set(STEP_TERMS)
     assert total_reward(t, cfg) == pytest.approx(torch.full((2,), cfg.scale * (cfg.w_e + 4 * cfg.w_tc)))
 
 

@@ -1,7 +1,8 @@
 """``deepgait train|eval|bench controller``: train, evaluate and benchmark the gait controller.
 
     deepgait train controller --terrain flat_world --num-envs 64 --iterations 300 --run-dir runs/gc [--resume]
-                              [--plans FILE.npz [--plans-share 0.5]]
+                              [--plans FILE.npz [--plans-share 0.5] | --plan-preset NAME]
+                              [--action-base model_based --action-scale 0.1]
     deepgait eval controller [--controller policy|zero|model_based] [--policy FILE] --terrain flat_world
                              --episodes 32 [--plans FILE.npz | --plan-preset NAME] [--no-baselines] [--json]
     deepgait bench controller [--num-envs 64] [--json]
@@ -55,11 +56,25 @@ def register_train(train_subparsers) -> None:
                    help="also train on planner rollouts from this file (deepgait plans export)")
     t.add_argument("--plans-share", type=_share, default=None,
                    help="share of resets that draw a plan from --plans (default 0.5; the rest: the cyclic generator)")
+    _plan_and_limits(t)
+    t.add_argument("--action-base", default=None, choices=("default_stance", "model_based"),
+                   help="what the actions move: the default stance (the paper's policy; the config's default) "
+                        "or the model-based controller's joint targets (a residual policy)")
+    t.add_argument("--action-scale", type=float, default=None,
+                   help="rad per unit action (default: the config's, 0.5; about 0.1 suits a residual policy)")
     t.set_defaults(func=cmd_train)
 
 
-def register_eval(eval_subparsers) -> None:
+def _plan_and_limits(p) -> None:
     from deepgait_warp.controller.config import plan_presets
+
+    p.add_argument("--plan-preset", default=None, choices=tuple(plan_presets()),
+                   help="cyclic plans of these settings (default: the [controller.plan] table or 'training')")
+    p.add_argument("--torque-limit-nm", type=float, default=None,
+                   help="joint torque limit in N m (default: the config's, 40)")
+
+
+def register_eval(eval_subparsers) -> None:
     from deepgait_warp.controller.evaluate import CONTROLLERS
 
     e = eval_subparsers.add_parser("controller", help="foothold tracking of a gait controller, beside baselines "
@@ -75,10 +90,7 @@ def register_eval(eval_subparsers) -> None:
                         "beside it, same plans and seeds)")
     e.add_argument("--plans", default=None, metavar="FILE.npz",
                    help="track planner rollouts from this file (deepgait plans export) instead of cyclic plans")
-    e.add_argument("--plan-preset", default=None, choices=tuple(plan_presets()),
-                   help="cyclic plans of these settings (default: the [controller.plan] table or 'training')")
-    e.add_argument("--torque-limit-nm", type=float, default=None,
-                   help="joint torque limit in N m (default: the config's, 40)")
+    _plan_and_limits(e)
     e.add_argument("--json", action="store_true", help="print the metrics as JSON")
     e.set_defaults(func=cmd_eval)
 
@@ -114,6 +126,13 @@ def env_config(args):
         if not 1.0 <= limit <= 1000.0:
             raise UserInputError(f"--torque-limit-nm: {limit!r} is out of range; expected 1 to 1000 N m")
         cfg = dataclasses.replace(cfg, joint_torque_limit_nm=limit)
+    if getattr(args, "action_base", None) is not None:
+        cfg = dataclasses.replace(cfg, action_base=args.action_base)
+    scale = getattr(args, "action_scale", None)
+    if scale is not None:
+        if not 0.01 <= scale <= 5.0:
+            raise UserInputError(f"--action-scale: {scale!r} is out of range; expected 0.01 to 5 rad")
+        cfg = dataclasses.replace(cfg, action_scale=scale)
     _check_terrain(cfg.terrain)
     if cfg.device == "cuda":
         import torch
@@ -224,8 +243,10 @@ def _controller(name: str, policy_path: str | None):
         return None, "zero actions"
     if name == "model_based":
         return ModelBasedController(), "model-based"
+    from deepgait_warp.controller.model_based import as_env_controller
+
     policy = _load(policy_path)
-    return policy, str(policy.source)
+    return as_env_controller(policy), str(policy.source)
 
 
 def _format(value, fmt: str) -> str:

@@ -97,6 +97,8 @@ class RewardConfig:
     w_t: float = field(default=0.001, metadata=bounds(0.0, 100.0))
     w_v: float = field(default=0.5, metadata=bounds(0.0, 100.0))
     w_a: float = field(default=0.2, metadata=bounds(0.0, 100.0))
+    # Per planned touchdown: matched (shaped by its error) or missed (rewards.py, r_td; not in the paper).
+    w_td: float = field(default=10.0, metadata=bounds(0.0, 1000.0))
     # b_k: foot within a vertical cylinder of this radius around its target (paper: 5 cm) ...
     reach_radius_m: float = field(default=0.05, metadata=bounds(0.001, 1.0))
     # ... and at most this far above / below it.
@@ -168,7 +170,11 @@ class ControllerEnvConfig:
     # Torque limit of every joint drive (N m). ANYmal B's drives give about 40 N m
     # (docs/controller.md); the simulation's own default is 80.
     joint_torque_limit_nm: float = field(default=40.0, metadata=bounds(1.0, 1000.0))
-    # q* = q_default + action_scale * clip(a, -clip_actions, clip_actions).
+    # What the actions move: "default_stance" (q* = q_default + action_scale * clip(a), the paper's
+    # policy) or "model_based" (q* = the model-based controller's targets + action_scale * clip(a):
+    # a residual policy; model_based.py).
+    action_base: str = field(default="default_stance", metadata=bounds(choices=("default_stance", "model_based")))
+    # q* = base + action_scale * clip(a, -clip_actions, clip_actions).
     action_scale: float = field(default=0.5, metadata=bounds(0.01, 5.0))
     clip_actions: float = field(default=4.0, metadata=bounds(0.1, 100.0))
     plan: PlanConfig = field(default_factory=PlanConfig)

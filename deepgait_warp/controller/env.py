@@ -1,10 +1,13 @@
 """The gait-controller (GC) environment: an rsl-rl ``VecEnv`` over N simulated robots.
 
 Per policy step (100 Hz): actions a (N, 12) -> joint targets
-``q* = q_default + action_scale * clip(a, +-clip_actions)``, held for 4 PD steps of 2.5 ms
+``q* = q_base + action_scale * clip(a, +-clip_actions)``, q_base the default stance (the paper's
+policy) or, with ``action_base = "model_based"``, the model-based controller's targets for this
+step (a residual policy, ``model_based.py``), held for 4 PD steps of 2.5 ms
 (400 Hz) by the backend; then the state is read once, and rewards (Eq. 4), terminations
 and the observation (Eq. 3) are computed over all robots in two Warp kernels
-(``step_kernels.py``; the torch functions of ``rewards.py``, ``terminations.py`` and
+(``step_kernels.py``), the honest foothold metric and the touchdown reward r_td in a third
+(``touchdowns.py``; for the first two the torch functions of ``rewards.py``, ``terminations.py`` and
 ``observations.py`` are their reference, checked against them in the tests). Finished robots are
 reset (pose, joints, a fresh phase plan) without touching the others.
 
@@ -32,7 +35,7 @@ from tensordict import TensorDict
 from deepgait_warp.controller.config import ControllerEnvConfig
 from deepgait_warp.controller.phase_plan import HeightFn, PhasePlan, generate_cyclic_plans, select_plans
 from deepgait_warp.controller.plan_library import load_plan_library
-from deepgait_warp.controller.rewards import TERMS
+from deepgait_warp.controller.rewards import STEP_TERMS, TERMS, term_weights
 from deepgait_warp.controller.step_kernels import StepKernels
 from deepgait_warp.controller.touchdowns import TouchdownTracker
 from deepgait_warp.robot.kinematics import inverse_kinematics
@@ -122,6 +125,13 @@ class ControllerEnv(VecEnv):
         self.state = self.backend.read_state()
         self.prev_feet = self.state.feet_w.clone()
         self._refresh_targets()
+        self._w_td = term_weights(cfg.reward, ("r_td",))[0]
+        self._td_col = TERMS.index("r_td")
+        self.model_based = None
+        if cfg.action_base == "model_based":
+            from deepgait_warp.controller.model_based import ModelBasedController
+
+            self.model_based = ModelBasedController().for_env(self)
         self.obs = self._observe()
 
     # -- rsl-rl VecEnv -----------------------------------------------------------------------
@@ -131,7 +141,8 @@ class ControllerEnv(VecEnv):
     def step(self, actions: torch.Tensor):
         cfg = self.cfg
         a = actions.to(self.device).float().clamp(-cfg.clip_actions, cfg.clip_actions)
-        q_target = self.default_joint_pos + cfg.action_scale * a
+        base = self.default_joint_pos if self.model_based is None else self.model_based.joint_targets()
+        q_target = base + cfg.action_scale * a
         self.backend.step_control(q_target)
         self.prev_targets = q_target
         self.episode_length_buf += 1
@@ -142,8 +153,11 @@ class ControllerEnv(VecEnv):
             state, self.plan, self.prev_feet, self.episode_length_buf, self.time_s,
             self.contact_count, self.ep_sums, self.ep_track, self._metric_vec, self.touchdowns.counting)
         self.touchdowns.update(state, self.plan, self.time_s, flag_cols)
+        r_td = self._w_td * self.touchdowns.step_reward
+        reward = reward + cfg.reward.scale * r_td
+        self.ep_sums[:, self._td_col] += r_td
         flags = self._flags(flag_cols)
-        log = self._log(step_means)
+        log = self._log(step_means, r_td)
 
         done = flags["done"]
         extras = {"time_outs": flags["time_out"], "log": log}
@@ -291,12 +305,13 @@ class ControllerEnv(VecEnv):
                 "done": terminated | time_out}
 
     @staticmethod
-    def _log(step_means: torch.Tensor) -> dict:
-        """The per-step log from the step kernel's means (7 terms, contact agreement, terminated)."""
+    def _log(step_means: torch.Tensor, r_td: torch.Tensor) -> dict:
+        """The per-step log: the step kernel's means (its terms, contact agreement, terminated) and r_td."""
         means = step_means.unbind(0)
-        log = {f"/reward/{k}": means[i] for i, k in enumerate(TERMS)}
-        log["/track/contact_agreement"] = means[len(TERMS)]
-        log["/track/terminated"] = means[len(TERMS) + 1]
+        log = {f"/reward/{k}": means[i] for i, k in enumerate(STEP_TERMS)}
+        log["/reward/r_td"] = r_td.mean()
+        log["/track/contact_agreement"] = means[len(STEP_TERMS)]
+        log["/track/terminated"] = means[len(STEP_TERMS) + 1]
         return log
 
     def _episode_summary(self, ids: torch.Tensor, flags: dict) -> dict[str, torch.Tensor]:

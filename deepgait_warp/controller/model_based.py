@@ -202,3 +202,40 @@ class ModelBasedController:
             raise RuntimeError("ModelBasedController: bind it to an environment with for_env(env) first")
         q = self.joint_targets()
         return (q - env.default_joint_pos) / env.cfg.action_scale
+
+
+class ResidualPolicy:
+    """A policy trained with ``action_base = "model_based"`` (its actions are residuals on this
+    controller's joint targets), run in an environment whose actions move the default stance:
+    it returns that environment's actions for q* = q_model_based + action_scale * clip(a)."""
+
+    def __init__(self, policy, action_scale: float, clip_actions: float, cfg: ModelBasedConfig | None = None):
+        self.policy, self.action_scale, self.clip_actions = policy, float(action_scale), float(clip_actions)
+        self.source = getattr(policy, "source", "residual policy")
+        self.meta = getattr(policy, "meta", None)
+        self.cfg = cfg
+        self.controller = None
+
+    def for_env(self, env) -> "ResidualPolicy":
+        bound = ResidualPolicy(self.policy, self.action_scale, self.clip_actions, self.cfg)
+        bound.controller = ModelBasedController(self.cfg).for_env(env)
+        return bound
+
+    def __call__(self, obs) -> torch.Tensor:
+        ctl = self.controller
+        if ctl is None:
+            raise RuntimeError("ResidualPolicy: bind it to an environment with for_env(env) first")
+        env = ctl.env
+        residual = self.policy(obs).clamp(-self.clip_actions, self.clip_actions)
+        q = ctl.joint_targets() + self.action_scale * residual
+        return (q - env.default_joint_pos) / env.cfg.action_scale
+
+
+def as_env_controller(policy):
+    """``policy`` as a controller for an environment whose actions move the default stance: a
+    residual policy (its checkpoint's config says ``action_base = "model_based"``) wrapped in
+    ``ResidualPolicy`` with the action scale it was trained with; any other policy unchanged."""
+    env_cfg = ((getattr(policy, "meta", None) or {}).get("env_config") or {}).get("controller") or {}
+    if env_cfg.get("action_base", "default_stance") != "model_based":
+        return policy
+    return ResidualPolicy(policy, env_cfg["action_scale"], env_cfg["clip_actions"])

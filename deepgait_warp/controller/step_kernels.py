@@ -21,13 +21,16 @@ import warp as wp
 
 from deepgait_warp.controller.config import ControllerEnvConfig
 from deepgait_warp.controller.observations import OBS_DIM, RobotState, obs_slices
+from deepgait_warp.controller.rewards import STEP_TERMS, term_weights
 from deepgait_warp.sim.state_kernel import state_columns
 from deepgait_warp.warp_launch import RecordedLaunch
 
-NUM_TERMS = 7      # rewards.TERMS order
+NUM_TERMS = 7      # rewards.STEP_TERMS order (the kernel writes their formulas in this order)
 NUM_METRICS = 12   # env.METRICS order
 NUM_FLAGS = 4      # attitude, contact, time_out, terminated
 
+
+assert STEP_TERMS == ("r_e", "r_tc", "r_sw", "r_sl", "r_t", "r_v", "r_a") and NUM_TERMS == len(STEP_TERMS)
 
 # Columns of the packed robot state (RobotState.packed_rows) that the kernels read literally.
 _COLS = state_columns()
@@ -247,7 +250,7 @@ class StepKernels:
         rc, tc, sc = cfg.reward, cfg.termination, cfg.obs_scale
         f32 = dict(dtype=torch.float32, device=device)
         consts = {
-            "weights": torch.tensor([rc.w_e, rc.w_tc, rc.w_sw, rc.w_sl, rc.w_t, rc.w_v, rc.w_a], **f32),
+            "weights": torch.tensor(term_weights(rc, STEP_TERMS), **f32),
             "shape": torch.tensor([rc.reach_radius_m, rc.reach_half_height_m, rc.survival_share,
                                    rc.foothold_sigma_m, rc.base_motion_sigma, rc.scale], **f32),
             "scales": torch.tensor([sc.foothold_error, sc.lin_vel, sc.ang_vel, sc.joint_vel, sc.clip], **f32),
@@ -281,7 +284,7 @@ class StepKernels:
              contact_count, episode_sums, episode_track, total_metrics, counting):
         """Rewards etc. of one step at the plan's targets for ``time_s`` (``plan``: a
         ``phase_plan.PhasePlan``; its query runs in the kernel). Updates in place: ``contact_count`` (N,4) int32,
-        ``episode_sums`` (N,7) (each reward term), ``episode_track`` (N,3) (touchdowns, touchdowns
+        ``episode_sums`` (N, >= 7) (its first columns: each step term), ``episode_track`` (N,3) (touchdowns, touchdowns
         on target, contact agreement) and ``total_metrics`` (12,) float64 (env.METRICS sums over
         robots and steps, robots whose ``counting`` (N,) int32 is 0 left out). Returns (terms (N,7),
         reward (N,), flags (N,4) int32, metrics (N,12),

@@ -89,6 +89,7 @@ def _touchdown_kernel(
     off_steps: wp.array2d(dtype=wp.int32), min_flight_steps: int, min_lift_m: float,
     totals: wp.array(dtype=wp.float64), error_hist: wp.array(dtype=wp.float64),
     episode: wp.array2d(dtype=wp.float32), torque_peak: wp.array(dtype=wp.float32),
+    step_reward: wp.array(dtype=wp.float32),
 ):
     i = wp.tid()
     num_phases = plan_end.shape[1]
@@ -101,6 +102,7 @@ def _touchdown_kernel(
     misses = float(0.0)
     lost = float(0.0)
     unplanned = float(0.0)
+    reward = float(0.0)
     grounded_z = float(0.0)
     grounded_n = float(0.0)
     for k in range(4):
@@ -130,6 +132,8 @@ def _touchdown_kernel(
             rel = t_td - plan_t0[i]
             counted = counts and rel >= skip_s and rel <= episode_length_s - window_s
             if tp > t_td + window_s:  # the window closed without a touchdown
+                if rel >= skip_s:
+                    reward -= 1.0
                 if counted:
                     planned += 1.0
                     misses += 1.0
@@ -140,10 +144,12 @@ def _touchdown_kernel(
             counted = counts and rel >= skip_s and rel <= episode_length_s - window_s
             if wp.abs(tp - t_td) <= window_s:
                 matched = True
+                fx = st[i, col_feet + 3 * k] - plan_footholds[i, 12 * ptr + 3 * k]
+                fy = st[i, col_feet + 3 * k + 1] - plan_footholds[i, 12 * ptr + 3 * k + 1]
+                err = wp.sqrt(fx * fx + fy * fy)
+                if rel >= skip_s:
+                    reward += wp.exp(-(err / radius_m) * (err / radius_m))
                 if counted:
-                    fx = st[i, col_feet + 3 * k] - plan_footholds[i, 12 * ptr + 3 * k]
-                    fy = st[i, col_feet + 3 * k + 1] - plan_footholds[i, 12 * ptr + 3 * k + 1]
-                    err = wp.sqrt(fx * fx + fy * fy)
                     planned += 1.0
                     if err <= radius_m:
                         hits += 1.0
@@ -166,6 +172,7 @@ def _touchdown_kernel(
                 p = _next_rising(plan_contacts, i, k, p + 1, num_phases)
         pointer[i, k] = ptr
         prev_contact[i, k] = wp.where(c, 1, 0)
+    step_reward[i] = reward
     planned += lost
     misses += lost
     if counts:
@@ -223,9 +230,12 @@ class TouchdownTracker:
         self.totals = torch.zeros(len(TOTALS), dtype=torch.float64, device=self.device)
         self.error_hist = torch.zeros(ERROR_BINS + 1, dtype=torch.float64, device=self.device)
         self.torque_peak = torch.zeros(1, **f32)
+        # Per robot, this step: sum over matched planned touchdowns of exp(-(error / radius)^2),
+        # minus one per planned touchdown whose window closed without one (the reward's r_td).
+        self.step_reward = torch.zeros(n, **f32)
         self._views = {name: wp.from_torch(getattr(self, name)) for name in
                        ("pointer", "prev_contact", "liftoff_z", "swing_top_z", "off_steps", "episode", "counting", "totals",
-                        "error_hist", "torque_peak")}
+                        "error_hist", "torque_peak", "step_reward")}
 
     def reset(self, env_ids: torch.Tensor) -> None:
         """New plans for ``env_ids``: their next planned touchdown is searched afresh."""
@@ -255,7 +265,7 @@ class TouchdownTracker:
             dt, ep_len, window, radius, skip, height,
             v["pointer"], v["prev_contact"], v["liftoff_z"], v["swing_top_z"], v["off_steps"], *self._flight,
             v["totals"], v["error_hist"],
-            v["episode"], v["torque_peak"]])
+            v["episode"], v["torque_peak"], v["step_reward"]])
 
     def episode_shares(self, env_ids: torch.Tensor) -> torch.Tensor:
         """Share within the radius of each robot's finished episode (robots with planned touchdowns only)."""
