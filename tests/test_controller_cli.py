@@ -24,6 +24,9 @@ from deepgait_warp.cli import main
     ["eval", "controller", "--controller", "magic"],
     ["eval", "controller", "--plan-preset", "gallop"],
     ["eval", "controller", "--torque-limit-nm", "0"],
+    ["eval", "controller", "--terrain", "temple_ascent", "--region", "moon"],
+    ["train", "controller", "--iterations", "1", "--run-dir", "X", "--action-base", "magic"],
+    ["train", "controller", "--iterations", "1", "--run-dir", "X", "--action-scale", "9"],
     ["bench", "controller", "--num-envs", "-1"],
     ["bench", "controller", "--steps", "many"],
     ["bench", "controller", "--terrain", "moon"],
@@ -119,3 +122,21 @@ def test_shipped_policy_evaluates_and_bench_runs(tmp_path, capsys):
     assert main(["bench", "controller", "--num-envs", "4", "--steps", "5", "--json"]) == 0
     bench = json.loads(capsys.readouterr().out)
     assert bench["physics_step_ms"] > 0 and "observations" in bench["parts_ms"]
+
+
+def test_residual_policy_trains_exports_and_evaluates_on_the_model_based_controller(tmp_path, capsys):
+    run = tmp_path / "residual"
+    episodes = tmp_path / "episodes.toml"
+    episodes.write_text("[controller]\nepisode_length_s = 2.5\n")
+    assert main(["train", "controller", "--iterations", "1", "--num-envs", "4", "--steps-per-env", "8",
+                 "--run-dir", str(run), "--action-base", "model_based", "--action-scale", "0.1",
+                 "--plan-preset", "slow_crawl", "--config", str(episodes)]) == 0
+    config = (run / "config.toml").read_text()
+    assert 'action_base = "model_based"' in config and "action_scale = 0.1" in config
+    capsys.readouterr()
+    assert main(["eval", "controller", "--policy", str(run / "policy.onnx"), "--episodes", "2", "--num-envs", "2",
+                 "--plan-preset", "slow_crawl", "--json", "--config", str(episodes)]) == 0
+    rows = {r["controller"]: r for r in json.loads(capsys.readouterr().out)["rows"]}
+    # A barely trained residual stays close to the model-based controller it moves.
+    assert rows["policy"]["planned_touchdowns"] == rows["model_based"]["planned_touchdowns"] > 0
+    assert rows["policy"]["footholds_within_5cm"] >= rows["model_based"]["footholds_within_5cm"] - 0.5

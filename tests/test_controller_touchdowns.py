@@ -50,6 +50,7 @@ def _run(scripts, fall_at_s=None):
     """scripts: per robot, a function t -> (LF contact, LF xy[, LF height]); fall_at_s: per robot or None."""
     n = len(scripts)
     tracker, plan = _tracker(n), _plan(n)
+    tracker.reward_sum = torch.zeros(n)
     for step in range(1, int(round(EPISODE_S / DT))):
         t = step * DT
         out = [s(t) for s in scripts]
@@ -61,6 +62,7 @@ def _run(scripts, fall_at_s=None):
             if fall is not None and abs(t - fall) < DT / 2:
                 flags[i, 3] = 1
         tracker.update(state, plan, torch.full((n,), t), flags)
+        tracker.reward_sum += tracker.step_reward
         for i in flags[:, 3].nonzero().flatten().tolist():
             tracker.counting[i] = 0  # what evaluation does after a robot's episode ended
     return tracker
@@ -117,6 +119,10 @@ def test_each_planned_touchdown_is_matched_missed_or_lost():
     assert s["joint_torque_rms_nm"] == pytest.approx(10.0) and s["joint_torque_peak_nm"] == pytest.approx(10.0)
     per_robot = tr.episode[:, 1] / tr.episode[:, 0]
     assert per_robot.tolist() == pytest.approx([1.0, 0.5, 0.0, 0.5, 1.0, 0.5, 0.0])
+    # r_td before its weight: exp(-(error / 5 cm)^2) per matched touchdown, -1 per closed window
+    # (the reward ignores the counting mask: robot 5, walking on here after its "fall", earns both).
+    off = math.exp(-(0.08 / 0.05) ** 2) + math.exp(-(0.01 / 0.05) ** 2)
+    assert tr.reward_sum.tolist() == pytest.approx([2.0, off, -2.0, 0.0, 2.0, 2.0, -2.0], abs=1e-4)
 
 
 def test_a_robot_left_out_counts_nothing_and_standing_still_scores_zero():

@@ -72,6 +72,8 @@ def _plan_and_limits(p) -> None:
                    help="cyclic plans of these settings (default: the [controller.plan] table or 'training')")
     p.add_argument("--torque-limit-nm", type=float, default=None,
                    help="joint torque limit in N m (default: the config's, 40)")
+    p.add_argument("--region", default=None,
+                   help="robots spawn in this named region of the terrain (e.g. temple_ascent: stairs, bridge)")
 
 
 def register_eval(eval_subparsers) -> None:
@@ -134,6 +136,9 @@ def env_config(args):
             raise UserInputError(f"--action-scale: {scale!r} is out of range; expected 0.01 to 5 rad")
         cfg = dataclasses.replace(cfg, action_scale=scale)
     _check_terrain(cfg.terrain)
+    region = getattr(args, "region", None)
+    if region is not None:
+        cfg = dataclasses.replace(cfg, spawn_region=_check_region(cfg.terrain, region))
     if cfg.device == "cuda":
         import torch
 
@@ -171,6 +176,16 @@ def _check_terrain(name: str) -> None:
     names = list(list_scenarios())
     if name not in names:
         raise UserInputError(f"--terrain: {name!r} is unknown; expected one of {', '.join(names)}")
+
+
+def _check_region(terrain: str, region: str) -> str:
+    from deepgait_warp.sim.world import resolve_terrain
+
+    names = sorted(resolve_terrain(terrain).regions)
+    if region not in names:
+        raise UserInputError(f"--region: {region!r} is not a region of {terrain}; expected one of "
+                             f"{', '.join(names) or '(none)'}")
+    return region
 
 
 def train_config(steps_per_env: int) -> dict:

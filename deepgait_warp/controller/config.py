@@ -165,6 +165,8 @@ class ControllerEnvConfig:
     num_envs: int = field(default=64, metadata=bounds(1, 65536))
     terrain: str = "flat_world"
     terrain_seed: int = field(default=0, metadata=bounds(0, 2**31 - 1))
+    # Robots spawn in this named region of the terrain ("" = anywhere one can stand).
+    spawn_region: str = ""
     device: str = field(default="cpu", metadata=bounds(choices=("cpu", "cuda")))
     episode_length_s: float = field(default=8.0, metadata=bounds(0.1, 600.0))
     # Torque limit of every joint drive (N m). ANYmal B's drives give about 40 N m

@@ -68,7 +68,7 @@ def make_backend(cfg: ControllerEnvConfig, seed: int = 0):
     from deepgait_warp.controller.sim_backend import SimBackend
 
     return SimBackend(cfg.terrain, cfg.num_envs, cfg.device, seed=seed, base_mass_kg=mass, shank_length_m=shank,
-                      joint_torque_limit_nm=cfg.joint_torque_limit_nm)
+                      joint_torque_limit_nm=cfg.joint_torque_limit_nm, spawn_region=cfg.spawn_region or None)
 
 
 class ControllerEnv(VecEnv):

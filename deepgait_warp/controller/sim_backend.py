@@ -30,7 +30,7 @@ class SimBackend:
 
     def __init__(self, terrain: str, num_envs: int, device: str = "cpu", seed: int = 0,
                  base_mass_kg: float | None = None, shank_length_m: float | None = None,
-                 joint_torque_limit_nm: float | None = None):
+                 joint_torque_limit_nm: float | None = None, spawn_region: str | None = None):
         from deepgait_warp.sim import Sim, SimConfig
 
         backend = "mujoco_c" if device == "cpu" else "mujoco_warp"
@@ -45,6 +45,7 @@ class SimBackend:
         self._state_reader = RobotStateReader(self.sim, keep)
         self._raster = self.terrain.raster(0.04)
         self._rng = np.random.default_rng(seed)
+        self._spawn_region = spawn_region
         self._pool = None
 
     def stance_feet_b(self) -> torch.Tensor:
@@ -77,12 +78,13 @@ class SimBackend:
         return torch.as_tensor(h, dtype=torch.float32, device=xy.device)
 
     def sample_poses(self, generator: torch.Generator, m: int) -> tuple[torch.Tensor, torch.Tensor]:
-        """m standing spots (xy (m,2), yaw (m,)) on the terrain, drawn from a pool.
+        """m standing spots (xy (m,2), yaw (m,)) on the terrain (in its spawn region, if one was
+        given), drawn from a pool.
 
         The terrain's rejection sampler costs ~10 ms per call whatever m is; resets happen
         on most steps, so a pool of POSE_POOL valid poses is drawn once and indexed."""
         if self._pool is None:
-            pos, yaw = self.terrain.sample_standing_poses(self._rng, POSE_POOL)
+            pos, yaw = self.terrain.sample_standing_poses(self._rng, POSE_POOL, region=self._spawn_region)
             self._pool = (torch.as_tensor(pos[:, :2], dtype=torch.float32, device=self.device),
                           torch.as_tensor(yaw, dtype=torch.float32, device=self.device))
         idx = torch.randint(0, POSE_POOL, (m,), device=self.device, generator=generator)
