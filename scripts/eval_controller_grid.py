@@ -65,7 +65,7 @@ def _plot(rows: list[dict], path: Path) -> None:
 
     names = list(dict.fromkeys(r["row"] for r in rows))
     labels = list(dict.fromkeys(r["label"] for r in rows))
-    fig, ax = plt.subplots(figsize=(max(8, 1.1 * len(names)), 4))
+    fig, ax = plt.subplots(figsize=(max(9, 1.2 * len(names)), 4))
     width = 0.8 / len(labels)
     for j, label in enumerate(labels):
         values = [next((r["footholds_within_5cm"] or 0.0 for r in rows if r["row"] == n and r["label"] == label), 0.0)
@@ -75,7 +75,7 @@ def _plot(rows: list[dict], path: Path) -> None:
     ax.set_xticks(range(len(names)), names, rotation=30, ha="right", fontsize=8)
     ax.set_ylabel("planned footholds reached within 5 cm (%)")
     ax.set_ylim(0, 100)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     ax.set_title("Gait controllers on the same plans (misses and falls count as failures)")
     fig.tight_layout()
     tmp = path.with_suffix(".tmp.png")

@@ -79,6 +79,11 @@ def plan_presets() -> dict[str, PlanConfig]:
         "fast_crawl": PlanConfig(step_length_min_m=0.10, step_length_max_m=0.30, swing_duration_min_s=0.3,
                                  swing_duration_max_s=0.45, stance_duration_min_s=0.1, stance_duration_max_s=0.2,
                                  foothold_bias_m=0.05, turn_max_rad=0.15),
+        # Wide crawl: the slow, training and fast crawl timings and step lengths in one distribution
+        # (for training a controller that tracks all of them).
+        "wide_crawl": PlanConfig(step_length_min_m=0.0, step_length_max_m=0.30, swing_duration_min_s=0.3,
+                                 swing_duration_max_s=0.6, stance_duration_min_s=0.1, stance_duration_max_s=0.5,
+                                 foothold_bias_m=0.05, turn_max_rad=0.15),
         # Trot: diagonal pairs, short double support.
         "trot": PlanConfig(gait="trot", step_length_min_m=0.10, step_length_max_m=0.30, swing_duration_min_s=0.3,
                            swing_duration_max_s=0.4, stance_duration_min_s=0.05, stance_duration_max_s=0.15,

@@ -64,6 +64,11 @@ def swing_bump(s: torch.Tensor) -> torch.Tensor:
     return 6.75 * s * (1.0 - s) * (1.0 - s)
 
 
+def _in_frame(points_w: torch.Tensor, rot: torch.Tensor, origin: torch.Tensor) -> torch.Tensor:
+    """World points (N, 4, 3) in the frame (rot (N, 3, 3) base -> world, origin (N, 3))."""
+    return torch.einsum("nji,nkj->nki", rot, points_w - origin.unsqueeze(1))
+
+
 def _gather_phase(x: torch.Tensor, phase: torch.Tensor) -> torch.Tensor:
     """x (N, P, 4, ...) at per-(robot, foot) phase indices (N, 4) -> (N, 4, ...)."""
     idx = phase.view(*phase.shape, *([1] * (x.dim() - 3)))
@@ -112,82 +117,90 @@ class ModelBasedController:
         env, cfg = self.env, self.cfg
         plan, state = env.plan, env.state
         n, p = plan.num_envs, plan.num_phases
-        dev = env.device
-        rows = torch.arange(n, device=dev)
+        rows = torch.arange(n, device=env.device)
         t = env.time_s + plan.t0
-        end = plan.phase_end
-        start = end - plan.durations
-        idx = (end <= t.unsqueeze(1)).sum(1).clamp(max=p - 1)
+        idx = (plan.phase_end <= t.unsqueeze(1)).sum(1).clamp(max=p - 1)
+        start = plan.phase_end - plan.durations
         eta = ((t - start[rows, idx]) / plan.durations[rows, idx].clamp(min=1e-6)).clamp(0.0, 1.0)
-        contacts = plan.contacts
-        closed = contacts[rows, idx]                                                     # (N, 4)
+        closed = plan.contacts[rows, idx]                                                # (N, 4)
+        swing_t0, swing_t1, stance_t0, last_closed = self._intervals(plan, rows, idx)
+        liftoff = self._update_anchors(plan, rows, idx, closed, last_closed)
+        base_d, rot_d = self._desired_base(plan, rows, idx, eta)
 
-        # Swing intervals: from the end of the last closed phase to the start of the next one.
-        phase = torch.arange(p, device=dev).view(1, p, 1).expand(n, p, 4)
-        last_closed = torch.cummax(torch.where(contacts, phase, -1), dim=1).values
-        last_open = torch.cummax(torch.where(contacts, -1, phase), dim=1).values
-        next_closed = torch.flip(torch.cummin(torch.flip(torch.where(contacts, phase, p), [1]), 1).values, [1])
-        at = lambda x: x[rows, idx]  # noqa: E731  (N, P, 4) -> (N, 4) at the current phase
-        lc, lo, nc = at(last_closed), at(last_open), at(next_closed)
-        end4 = end.unsqueeze(-1).expand(n, p, 4)
-        start4 = start.unsqueeze(-1).expand(n, p, 4)
-        swing_t0 = torch.where(lc >= 0, torch.gather(end4, 1, lc.clamp(min=0).unsqueeze(1)).squeeze(1),
-                               start[:, :1].expand(n, 4))
-        swing_t1 = torch.where(nc < p, torch.gather(start4, 1, nc.clamp(max=p - 1).unsqueeze(1)).squeeze(1),
-                               end[:, -1:].expand(n, 4))
-        stance_t0 = torch.where(lo >= 0, torch.gather(end4, 1, lo.clamp(min=0).unsqueeze(1)).squeeze(1),
-                                torch.full_like(swing_t0, -1e6))
+        # Swing feet: the curve in the world, expressed in the measured base frame.
         landing = plan.targets[rows, idx]                                                # (N, 4, 3)
-
-        # Stance anchors: where the foot touched down during this stance (else the planned foothold);
-        # a swing starts from the anchor of the stance before it.
-        fresh = (env.time_s <= 0.0).unsqueeze(1)
-        lifting = self.closed_before & ~closed & ~fresh
-        self.liftoff = torch.where(lifting.unsqueeze(-1), self.anchor, self.liftoff)
-        self.lifted_from_anchor = torch.where(lifting, self.anchored, self.lifted_from_anchor & ~fresh)
-        liftoff = torch.where(self.lifted_from_anchor.unsqueeze(-1), self.liftoff,
-                              _gather_phase(plan.footholds, lc.clamp(min=0)))            # (N, 4, 3)
-        self.anchored &= closed & ~fresh
-        grounded = closed & state.contacts.bool()
-        touch = grounded & ~self.anchored
-        self.anchor = torch.where(touch.unsqueeze(-1), state.feet_w, self.anchor)
-        self.anchored |= touch
-        self.closed_before = closed.clone()
-
-        # Swing curve (world).
         s = ((t.unsqueeze(1) - swing_t0) / (swing_t1 - swing_t0).clamp(min=1e-3)).clamp(0.0, 1.0)
         h = smoothstep(s)
         curve = liftoff + (landing - liftoff) * h.unsqueeze(-1)
         dz = (landing[..., 2] - liftoff[..., 2]).abs()
         curve[..., 2] = curve[..., 2] + (cfg.clearance_m + 0.5 * dz) * swing_bump(s) - cfg.press_m * h
-
-        planned = plan.footholds[rows, idx]
-        stance_w = torch.where(self.anchored.unsqueeze(-1), self.anchor, planned)
-        stance_w = stance_w - torch.tensor([0.0, 0.0, cfg.press_m], device=dev)
-
-        # Desired base frame.
-        sup_xy, sup_yaw, sup_z = support_points(plan, cfg.support_shift)
-        prev = (idx - 1).clamp(min=0)
-        e = smoothstep(eta)
-        xy_d = sup_xy[rows, prev] + (sup_xy[rows, idx] - sup_xy[rows, prev]) * e.unsqueeze(1)
-        dyaw = torch.remainder(sup_yaw[rows, idx] - sup_yaw[rows, prev] + torch.pi, 2 * torch.pi) - torch.pi
-        yaw_d = sup_yaw[rows, prev] + dyaw * e
-        z_d = sup_z[rows, prev] + (sup_z[rows, idx] - sup_z[rows, prev]) * e + self.base_height_m + cfg.base_height_offset_m
-        base_d = torch.cat([xy_d, z_d.unsqueeze(1)], 1)
-        rot_d = self._desired_rotation(yaw_d, state.base_rot_w)
-
-        def in_frame(points_w, rot, origin):  # world points (N,4,3) in a base frame
-            return torch.einsum("nji,nkj->nki", rot, points_w - origin.unsqueeze(1))
-
         base, rot = state.base_pos_w, state.base_rot_w
-        stance_desired = in_frame(stance_w, rot_d, base_d)
-        stance_measured = in_frame(stance_w, rot, base)
+        swing_b = _in_frame(curve, rot, base)
+
+        # Stance feet: their anchors in the desired frame, blended from the measured one when new.
+        stance_w = torch.where(self.anchored.unsqueeze(-1), self.anchor, plan.footholds[rows, idx])
+        stance_w = stance_w - torch.tensor([0.0, 0.0, cfg.press_m], device=env.device)
+        stance_desired = _in_frame(stance_w, rot_d, base_d)
+        stance_measured = _in_frame(stance_w, rot, base)
         blend = ((t.unsqueeze(1) - stance_t0) / max(cfg.stance_blend_s, 1e-6)).clamp(0.0, 1.0).unsqueeze(-1)
         stance_b = stance_measured + (stance_desired - stance_measured) * blend
-        swing_b = in_frame(curve, rot, base)
+
         feet_b = torch.where(closed.unsqueeze(-1), stance_b, swing_b)
         q, _ = inverse_kinematics(feet_b, self.shank_length_m)
         return q.to(torch.float32)
+
+    @staticmethod
+    def _intervals(plan, rows: torch.Tensor, idx: torch.Tensor):
+        """Per (robot, foot) at the current phase: the swing's start and end (from the end of the
+        last closed phase to the start of the next one), the current stance's start (plan time),
+        and the index of the last closed phase (-1 if none)."""
+        n, p = plan.num_envs, plan.num_phases
+        contacts, end = plan.contacts, plan.phase_end
+        start = end - plan.durations
+        phase = torch.arange(p, device=contacts.device).view(1, p, 1).expand(n, p, 4)
+        last_closed = torch.cummax(torch.where(contacts, phase, -1), dim=1).values[rows, idx]
+        last_open = torch.cummax(torch.where(contacts, -1, phase), dim=1).values[rows, idx]
+        next_closed = torch.flip(torch.cummin(torch.flip(torch.where(contacts, phase, p), [1]), 1).values,
+                                 [1])[rows, idx]
+
+        def at(times: torch.Tensor, phase_idx: torch.Tensor) -> torch.Tensor:  # (N, P) at (N, 4) indices
+            return torch.gather(times.unsqueeze(-1).expand(n, p, 4), 1, phase_idx.unsqueeze(1)).squeeze(1)
+
+        swing_t0 = torch.where(last_closed >= 0, at(end, last_closed.clamp(min=0)), start[:, :1].expand(n, 4))
+        swing_t1 = torch.where(next_closed < p, at(start, next_closed.clamp(max=p - 1)), end[:, -1:].expand(n, 4))
+        stance_t0 = torch.where(last_open >= 0, at(end, last_open.clamp(min=0)), torch.full_like(swing_t0, -1e6))
+        return swing_t0, swing_t1, stance_t0, last_closed
+
+    def _update_anchors(self, plan, rows, idx, closed, last_closed) -> torch.Tensor:
+        """Stance anchors: where the foot touched down during this stance (else the planned
+        foothold is used). Returns each foot's swing start point: the anchor of the stance before
+        the swing, or that stance's planned foothold."""
+        env, state = self.env, self.env.state
+        fresh = (env.time_s <= 0.0).unsqueeze(1)   # a reset robot or a new plan
+        lifting = self.closed_before & ~closed & ~fresh
+        self.liftoff = torch.where(lifting.unsqueeze(-1), self.anchor, self.liftoff)
+        self.lifted_from_anchor = torch.where(lifting, self.anchored, self.lifted_from_anchor & ~fresh)
+        liftoff = torch.where(self.lifted_from_anchor.unsqueeze(-1), self.liftoff,
+                              _gather_phase(plan.footholds, last_closed.clamp(min=0)))
+        self.anchored &= closed & ~fresh
+        touch = closed & state.contacts.bool() & ~self.anchored
+        self.anchor = torch.where(touch.unsqueeze(-1), state.feet_w, self.anchor)
+        self.anchored |= touch
+        self.closed_before = closed.clone()
+        return liftoff
+
+    def _desired_base(self, plan, rows, idx, eta):
+        """The desired base position (N, 3) and rotation (N, 3, 3) (module doc)."""
+        cfg = self.cfg
+        sup_xy, sup_yaw, sup_z = support_points(plan, cfg.support_shift)
+        prev = (idx - 1).clamp(min=0)
+        e = smoothstep(eta)
+        xy = sup_xy[rows, prev] + (sup_xy[rows, idx] - sup_xy[rows, prev]) * e.unsqueeze(1)
+        dyaw = torch.remainder(sup_yaw[rows, idx] - sup_yaw[rows, prev] + torch.pi, 2 * torch.pi) - torch.pi
+        yaw = sup_yaw[rows, prev] + dyaw * e
+        z = (sup_z[rows, prev] + (sup_z[rows, idx] - sup_z[rows, prev]) * e + self.base_height_m
+             + cfg.base_height_offset_m)
+        return torch.cat([xy, z.unsqueeze(1)], 1), self._desired_rotation(yaw, self.env.state.base_rot_w)
 
     def _desired_rotation(self, yaw_d: torch.Tensor, rot_w: torch.Tensor) -> torch.Tensor:
         """(N, 3, 3): yaw ``yaw_d``, roll and pitch the measured ones scaled by 1 - attitude_correction."""

@@ -6,7 +6,8 @@ from pathlib import Path
 
 from deepgait_warp.io_utils import atomic_path
 
-_PREFERRED = ["mean_episode_return", "mean_episode_length", "episode/success", "mean_step_reward"]
+_PREFERRED = ["mean_episode_return", "mean_episode_length", "episode/success", "episode/footholds_within_5cm",
+              "episode/fell", "mean_step_reward"]
 
 
 def plot_learning_curves(history: list[dict], out_path: Path, title: str) -> Path | None:
@@ -26,7 +27,7 @@ def plot_learning_curves(history: list[dict], out_path: Path, title: str) -> Pat
     for ax, key in zip(axes.flat, keys):
         pts = [(h["iteration"], h[key]) for h in history if key in h]
         ax.plot([p[0] for p in pts], [p[1] for p in pts], lw=1.4)
-        label = "ESR" if key == "episode/success" else key
+        label = {"episode/success": "ESR", "episode/footholds_within_5cm": "planned footholds within 5 cm"}.get(key, key)
         ax.set_title(label, fontsize=9)
         ax.set_xlabel("iteration", fontsize=8)
         ax.grid(alpha=0.3)
