@@ -273,6 +273,10 @@ class ControllerEnv(VecEnv):
         """Track an external plan (e.g. from ``plan_from_support_phases``) from now on."""
         ids = torch.arange(self.num_envs, device=self.device) if env_ids is None else env_ids
         self.plan.assign(ids, plan)
+        self.restart_plan_clock(ids)
+
+    def restart_plan_clock(self, ids: torch.Tensor) -> None:
+        """The plans of robots ``ids`` were rewritten in place: their clocks restart at zero."""
         self.time_s[ids] = 0.0
         self.touchdowns.reset(ids)
         self._refresh_targets()

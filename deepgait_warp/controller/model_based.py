@@ -44,6 +44,9 @@ class ModelBasedConfig:
     clearance_m: float = field(default=0.08, metadata=bounds(0.0, 0.4))
     # Stance and landing targets this far below the foothold (keeps the foot pressed on the ground).
     press_m: float = field(default=0.01, metadata=bounds(0.0, 0.1))
+    # The swing target sinks by press_m from this share of the swing on (0: over the whole swing,
+    # along its horizontal progress); later starts land the foot closer to the planned instant.
+    press_from_swing_share: float = field(default=0.0, metadata=bounds(0.0, 0.99))
     # Desired base height above the default stance's (positive: straighter legs, less knee torque).
     base_height_offset_m: float = field(default=0.0, metadata=bounds(-0.15, 0.15))
     # Roll and pitch of the desired base frame: level (1) or the measured ones (0).
@@ -99,7 +102,7 @@ class ModelBasedController:
         self.env = None
 
     def for_env(self, env) -> "ModelBasedController":
-        bound = ModelBasedController(self.cfg)
+        bound = type(self)(self.cfg)
         bound.env = env
         n = env.num_envs
         bound.anchor = torch.zeros(n, 4, 3, device=env.device)
@@ -133,7 +136,8 @@ class ModelBasedController:
         h = smoothstep(s)
         curve = liftoff + (landing - liftoff) * h.unsqueeze(-1)
         dz = (landing[..., 2] - liftoff[..., 2]).abs()
-        curve[..., 2] = curve[..., 2] + (cfg.clearance_m + 0.5 * dz) * swing_bump(s) - cfg.press_m * h
+        sink = smoothstep((s - cfg.press_from_swing_share) / (1.0 - cfg.press_from_swing_share))
+        curve[..., 2] = curve[..., 2] + (cfg.clearance_m + 0.5 * dz) * swing_bump(s) - cfg.press_m * sink
         base, rot = state.base_pos_w, state.base_rot_w
         swing_b = _in_frame(curve, rot, base)
 

@@ -121,6 +121,24 @@ class PhasePlan:
             getattr(self, name)[env_ids] = getattr(other, name)
         self.__dict__.pop("_phase_end", None)
 
+    def write_from(self, env_ids: torch.Tensor, slot: torch.Tensor, footholds: torch.Tensor,
+                   contacts: torch.Tensor, durations: torch.Tensor, hold_s: float = 1e6) -> None:
+        """A plan that grows (deployment): for each robot of ``env_ids`` (M,), phase ``slot`` (M,)
+        becomes (footholds (M,4,3), contacts (M,4), durations (M,)) and every later phase an
+        all-feet stance on those footholds held for ``hold_s``; earlier phases are untouched.
+        The look-ahead targets and phase ends of those rows are refreshed in place, so views
+        that kernels hold on the plan's tensors stay valid."""
+        p = self.num_phases
+        phase = torch.arange(p, device=slot.device).unsqueeze(0)
+        at, after = phase == slot.unsqueeze(1), phase > slot.unsqueeze(1)          # (M, P)
+        rows_f, rows_c, rows_d = self.footholds[env_ids], self.contacts[env_ids], self.durations[env_ids]
+        new_f = torch.where((at | after).view(-1, p, 1, 1), footholds.unsqueeze(1), rows_f)
+        new_c = torch.where(at.unsqueeze(-1), contacts.bool().unsqueeze(1), rows_c) | after.unsqueeze(-1)
+        new_d = torch.where(at, durations.unsqueeze(1), torch.where(after, torch.full_like(rows_d, hold_s), rows_d))
+        self.footholds[env_ids], self.contacts[env_ids], self.durations[env_ids] = new_f, new_c, new_d
+        self.targets[env_ids] = lookahead_targets(new_f, new_c)
+        self.phase_end[env_ids] = torch.cumsum(new_d, dim=1)
+
     def padded(self, num_phases: int) -> "PhasePlan":
         """The plan extended to ``num_phases`` by holding its last phase (practically forever)."""
         extra = num_phases - self.num_phases

@@ -245,6 +245,21 @@ class TouchdownTracker:
         self.off_steps[env_ids] = 0
         self.episode[env_ids] = 0.0
 
+    def rescan(self, env_ids: torch.Tensor, plan, from_phase: torch.Tensor) -> None:
+        """Phases from ``from_phase`` (M,) on were rewritten (``PhasePlan.write_from``): a foot of
+        ``env_ids`` whose next planned touchdown lay there (or that had none left) looks for it
+        afresh from that phase; pending touchdowns before it keep their place."""
+        p = plan.num_phases
+        contacts = plan.contacts[env_ids]                                            # (M, P, 4)
+        rising = torch.zeros_like(contacts)
+        rising[:, 1:] = contacts[:, 1:] & ~contacts[:, :-1]
+        phase = torch.arange(p, device=contacts.device).view(1, p, 1)
+        rising &= phase >= from_phase.view(-1, 1, 1)
+        first = torch.where(rising, phase, torch.full_like(phase, p)).amin(1).to(torch.int32)   # (M, 4)
+        ptr = self.pointer[env_ids]
+        stale = (ptr >= from_phase.view(-1, 1)) | (ptr >= p)
+        self.pointer[env_ids] = torch.where(stale & (ptr != 0), first, ptr)
+
     def clear(self) -> None:
         """Zero the accumulated sums (not the robots' matching state)."""
         self.totals.zero_()
