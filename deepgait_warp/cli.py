@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
+import platform
 import sys
 
 from deepgait_warp.errors import UserInputError
@@ -32,6 +34,7 @@ COMMAND_MODULES = [
     "deepgait_warp.learning.commands",
     "deepgait_warp.planner.commands",
     "deepgait_warp.controller.commands",
+    "deepgait_warp.deployment.commands",
     "deepgait_warp.demo",
 ]
 
@@ -70,6 +73,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    if platform.system() == "Linux":
+        # Offscreen rendering (`deepgait run --record`) needs no display with EGL; MuJoCo reads this
+        # when it is first imported, which building the parser does. A user's own setting wins.
+        os.environ.setdefault("MUJOCO_GL", "egl")
     try:
         args = build_parser().parse_args(argv)
         return int(args.func(args) or 0)

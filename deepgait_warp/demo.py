@@ -10,7 +10,11 @@
    real robot's 40 N m torque limit, beside zero actions (the default stance held) and the
    model-based controller on the same plans and starts, with the honest foothold metric
    (planned touchdowns matched to real ones; misses count as failures).
-5. Prints the figures as one table and writes them to ``summary.json`` and ``summary.md``.
+5. Deploys the hierarchy (GP -> GC -> PD, ``deepgait run``) with the shipped planners and the
+   model-based controller following the planner's base, on a Temple-Ascent section (the bridge,
+   recorded as an animated GIF with a contact sheet of its frames) and on Random-Stairs (steps up):
+   physics ESR beside the planner-only ESR of the same episodes.
+6. Prints the figures as one table and writes them to ``summary.json`` and ``summary.md``.
 
 Everything lands under ``--out``; each step is the same CLI command a user would type.
 """
@@ -33,6 +37,8 @@ PLANNER_TERRAINS = ("flat_world", "temple_ascent")
 PLOTTED_SECTION = {"temple_ascent": ("--section", "bridge")}
 CONTROLLER_TERRAIN = "flat_world"
 CONTROLLER_ROBOTS = 16
+# The hierarchy's rows: (terrain, section); the first is recorded.
+HIERARCHY_ROWS = (("temple_ascent", "bridge"), ("random_stairs", "step_up"))
 
 
 def _run(step: str, argv: list[str], figures: bool = False) -> dict | None:
@@ -82,6 +88,17 @@ def summary_markdown(summary: dict) -> str:
                      f"{r['planned_touchdowns']} | {r['touchdown_misses']} | {r['unplanned_touchdowns']} | "
                      f"{_number(r['touchdown_error_median_m'], '.3f')} m | "
                      f"{_percent(r['contact_schedule_agreement'])} | {r['falls_per_minute']:.2f} |")
+    lines += ["", "### GP -> GC -> PD in physics (shipped planners, model-based controller following the planner's "
+              "base; same episodes in the planner's MDP beside)", "",
+              "| terrain | section | robots | physics ESR | planner-only ESR | fell | infeasible | time-outs | "
+              "LP rejections per episode | footholds within 5 cm |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    for result in summary["hierarchy"]:
+        for r in result["rows"]:
+            lines.append(f"| {result['terrain']} | {r['section']} | {r['episodes']} | {_percent(r['esr'])} | "
+                         f"{_percent(r['planner_only_esr'])} | {_percent(r['fell_rate'])} | "
+                         f"{_percent(r['infeasible_rate'])} | {_percent(r['time_out_rate'])} | "
+                         f"{r['lp_rejections_per_episode']:.2f} | {_percent(r['footholds_within_5cm'])} |")
     return "\n".join(lines) + "\n"
 
 
@@ -101,6 +118,12 @@ def cmd_demo(args) -> int:
                        "--episodes", str(CONTROLLER_ROBOTS), "--num-envs", str(CONTROLLER_ROBOTS)]
     summary["controller"] = _run(f"controllers on {CONTROLLER_TERRAIN}: shipped policy, zero actions, model-based",
                                  controller_argv, figures=True)
+    summary["hierarchy"] = []
+    for i, (terrain, section) in enumerate(HIERARCHY_ROWS):
+        record = ["--record", str(out / f"hierarchy_{terrain}_{section}.gif")] if i == 0 else []
+        summary["hierarchy"].append(_run(
+            f"GP -> GC -> PD on {terrain}, section {section}",
+            ["run", "--terrain", terrain, "--section", section, "--episodes", str(args.robots), *record], figures=True))
     table = summary_markdown(summary)
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
     atomic_write_text(out / "summary.md", table)
@@ -110,7 +133,9 @@ def cmd_demo(args) -> int:
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("demo", help="the main job: terrain, planner ESR and plans, controller tracking")
+    p = subparsers.add_parser("demo", help="the main job: terrain, planner ESR and plans, controller tracking, the hierarchy in physics")
     p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
     p.add_argument("--episodes", type=int_at_least(1), default=20, help="planner episodes per section and policy (default 20)")
+    p.add_argument("--robots", type=int_at_least(1), default=8,
+                   help="robots per row of the hierarchy in physics (default 8)")
     p.set_defaults(func=cmd_demo)

@@ -1,5 +1,7 @@
 """``deepgait demo``: bad input is refused before anything is written."""
 
+import pytest
+
 from deepgait_warp.cli import main
 
 
@@ -18,7 +20,7 @@ def test_demo_writes_its_files_and_sane_figures(tmp_path, capsys):
     import json
 
     out = tmp_path / "demo"
-    assert main(["demo", "--out", str(out), "--episodes", "3"]) == 0
+    assert main(["demo", "--out", str(out), "--episodes", "3", "--robots", "2"]) == 0
     printed = capsys.readouterr().out
 
     for name in ("terrain/temple_ascent.obj", "terrain/temple_ascent.toml"):
@@ -56,6 +58,18 @@ def test_demo_writes_its_files_and_sane_figures(tmp_path, capsys):
     # Standing still reaches no planned foothold; the model-based controller reaches most.
     assert rows["zero"]["footholds_within_5cm"] == 0.0
     assert rows["model_based"]["footholds_within_5cm"] >= 0.8
+
+    # The hierarchy in physics: both rows, their endings adding up, the recording written.
+    hierarchy = summary["hierarchy"]
+    assert [(h["terrain"], h["rows"][0]["section"]) for h in hierarchy] == [("temple_ascent", "bridge"),
+                                                                             ("random_stairs", "step_up")]
+    for h in hierarchy:
+        r = h["rows"][0]
+        assert r["episodes"] == 2 and h["seed"] == 7
+        assert r["esr"] + r["fell_rate"] + r["infeasible_rate"] + r["time_out_rate"] == pytest.approx(1.0)
+        assert 0.0 <= r["planner_only_esr"] <= 1.0
+    gif = out / "hierarchy_temple_ascent_bridge.gif"
+    assert gif.read_bytes()[:6] == b"GIF89a" and gif.with_suffix(".png").read_bytes()[:4] == b"\x89PNG"
 
     table = (out / "summary.md").read_text()
     assert table in printed

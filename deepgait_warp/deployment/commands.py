@@ -1,0 +1,147 @@
+"""``deepgait run``: the planner and the controller deployed together in physics (``evaluate.py``)."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from deepgait_warp.cli_output import quiet_stdout
+from deepgait_warp.cli_types import int_at_least
+from deepgait_warp.errors import UserInputError
+
+
+def _names(text: str, allowed: tuple[str, ...], flag: str) -> tuple[str, ...]:
+    names = tuple(t.strip() for t in text.split(",") if t.strip())
+    bad = [n for n in names if n not in allowed]
+    if not names or bad:
+        raise UserInputError(f"{flag}: {text!r} is not allowed; expected a comma-separated list of "
+                             f"{', '.join(allowed)}")
+    return names
+
+
+def register(subparsers) -> None:
+    from deepgait_warp.deployment.evaluate import CONTROLLERS, DEPLOY_EVAL_SEED, PLANNERS
+
+    p = subparsers.add_parser("run", help="GP -> GC -> PD in physics: ESR beside the planner-only ESR")
+    p.add_argument("--terrain", default="flat_world", help="terrain scenario (deepgait terrain list)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--section", help="episodes that cross this section of the terrain")
+    where.add_argument("--sections", choices=["all"], help="one row per section of the terrain")
+    p.add_argument("--episodes", type=int_at_least(1), default=32, help="robots (episodes) per row (default 32)")
+    p.add_argument("--seed", type=int_at_least(0), default=DEPLOY_EVAL_SEED,
+                   help=f"evaluation seed: starts, goals, spawn (default {DEPLOY_EVAL_SEED}, held out)")
+    p.add_argument("--planner", default="policy",
+                   help=f"comma-separated planners ({', '.join(PLANNERS)}; default policy)")
+    p.add_argument("--planner-policy", help="planner .pt (default: the shipped one for --terrain)")
+    p.add_argument("--controller", default="planned_base",
+                   help=f"comma-separated controllers ({', '.join(CONTROLLERS)}; default planned_base)")
+    p.add_argument("--controller-policy", help="controller .pt for --controller policy")
+    p.add_argument("--payload-kg", type=float, default=0.0, help="mass added to the base (kg, default 0)")
+    p.add_argument("--torque-limit-nm", type=float, default=40.0, help="joint torque limit (N m, default 40)")
+    p.add_argument("--record", help="animated GIF of the first row's first robots (camera following each)")
+    p.add_argument("--record-robots", type=int_at_least(1), default=2, help="robots shown in --record (default 2)")
+    p.add_argument("--trajectory", help="the first row's trajectories as a .npz (deployment/recording.py)")
+    p.add_argument("--out", help="folder for table.md and result.json")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=cmd_run)
+
+
+def _controller_policy(path: str | None):
+    if path is None:
+        return None
+    from deepgait_warp.controller.evaluate import check_policy_layout
+    from deepgait_warp.learning import load_policy
+
+    if not Path(path).is_file():
+        raise UserInputError(f"--controller-policy: {path!r} does not exist; expected a controller .pt checkpoint")
+    policy = load_policy(path)
+    check_policy_layout(policy)
+    return policy
+
+
+def _controller_config(payload_kg: float, torque_limit_nm: float):
+    import dataclasses
+
+    from deepgait_warp.config import validate
+    from deepgait_warp.controller.config import ControllerEnvConfig
+    from deepgait_warp.robot.anymal_b import ANYMAL_B
+
+    if not 0.0 <= payload_kg <= 30.0:
+        raise UserInputError(f"--payload-kg: {payload_kg:g} is out of range; expected 0 to 30 kg")
+    cfg = ControllerEnvConfig(joint_torque_limit_nm=torque_limit_nm)
+    if payload_kg:
+        cfg = dataclasses.replace(cfg, reset=dataclasses.replace(cfg.reset, base_mass_kg=ANYMAL_B.base.mass_kg + payload_kg))
+    validate(cfg, "controller")
+    return cfg
+
+
+def _writable(path: str | None, suffix: str, flag: str) -> Path | None:
+    """The output file of ``flag``, checked before any work: its suffix and that its folder can take it."""
+    if path is None:
+        return None
+    p = Path(path)
+    if p.suffix.lower() != suffix:
+        raise UserInputError(f"{flag}: {path!r} must end in {suffix}")
+    parent = p.parent if str(p.parent) else Path(".")
+    probe = parent
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir() or not os.access(probe, os.W_OK) or p.is_dir():
+        raise UserInputError(f"{flag}: {path!r} cannot be written; expected a file in a writable folder")
+    return p
+
+
+def cmd_run(args) -> int:
+    from deepgait_warp.deployment.evaluate import CONTROLLERS, PLANNERS, evaluate_deployment, format_table
+    from deepgait_warp.io_utils import atomic_write_text
+    from deepgait_warp.planner.policy import load_planner_policy, resolve_policy
+
+    planners = _names(args.planner, PLANNERS, "--planner")
+    controllers = _names(args.controller, CONTROLLERS, "--controller")
+    if "policy" in controllers and args.controller_policy is None:
+        raise UserInputError("--controller policy: needs --controller-policy FILE")
+    ccfg = _controller_config(args.payload_kg, args.torque_limit_nm)
+    out_dir = Path(args.out) if args.out else None
+    if out_dir is not None and out_dir.exists() and not out_dir.is_dir():
+        raise UserInputError(f"--out: {str(out_dir)!r} is a file; expected a folder")
+    gif = _writable(args.record, ".gif", "--record")
+    npz = _writable(args.trajectory, ".npz", "--trajectory")
+    recorders = []
+    if gif is not None:
+        from deepgait_warp.deployment.recording import FrameRecorder
+
+        recorders.append(lambda h: FrameRecorder(h, robots=tuple(range(args.record_robots))))
+    if npz is not None:
+        from deepgait_warp.deployment.recording import TrajectoryRecorder
+
+        recorders.append(lambda h: TrajectoryRecorder(h))
+    with quiet_stdout(args.json):
+        planner_path = resolve_policy(args.planner_policy, args.terrain)
+        planner = load_planner_policy(planner_path)
+        controller_policy = _controller_policy(args.controller_policy)
+        section = args.section if args.section else args.sections
+        result = evaluate_deployment(planner, args.terrain, section, args.episodes, args.seed, planners=planners,
+                                     controllers=controllers, controller_policy=controller_policy,
+                                     controller_cfg=ccfg, recorders=recorders)
+    attached = result.pop("recorders")
+    written = []
+    for recorder in attached:
+        if hasattr(recorder, "contact_sheet"):
+            recorder.save(gif)
+            written.append(str(gif))
+            sheet = gif.with_suffix(".png")
+            recorder.contact_sheet(sheet)
+            written.append(str(sheet))
+        else:
+            recorder.save(npz, args.terrain)
+            written.append(str(npz))
+    result["planner_policy"] = str(planner_path)
+    result["payload_kg"] = args.payload_kg
+    result["files"] = written
+    table = format_table(result)
+    if out_dir is not None:
+        atomic_write_text(out_dir / "result.json", json.dumps(result, indent=2))
+        atomic_write_text(out_dir / "table.md", table + "\n")
+    print(json.dumps(result, indent=2) if args.json else table + "".join(f"\nwrote {w}" for w in written))
+    return 0

@@ -1,0 +1,32 @@
+"""The deployment's own settings (the planner and the controller keep their configs)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from deepgait_warp.config import bounds
+
+
+@dataclass
+class DeploymentConfig:
+    # Before the first plan, the robots stand this long on their start footholds (they are
+    # spawned slightly above them and drop); the planner then observes the settled state.
+    settle_s: float = field(default=0.5, metadata=bounds(0.0, 5.0))
+    # Spawn height of the lowest foot above its foothold.
+    spawn_clearance_m: float = field(default=0.02, metadata=bounds(0.0, 0.2))
+    # A rejected proposal is replaced by an all-feet stance of this duration on the measured feet
+    # (a swinging foot lands back where it lifted off); the planner proposes again at its end.
+    fallback_stance_s: float = field(default=0.4, metadata=bounds(0.05, 5.0))
+    # When the LP rejects the planner's proposal (its mean action), this many candidates drawn
+    # around that action (Gaussian, ``retry_noise`` in the normalised action space) are checked
+    # in one batch and the first feasible one is taken; 0: no retries.
+    retry_candidates: int = field(default=8, metadata=bounds(0, 256))
+    retry_noise: float = field(default=0.3, metadata=bounds(0.0, 2.0))
+    # A proposal the LP rejects from the measured phase is still taken when it is feasible from the
+    # phase as planned and the measured base lies within this distance of the planned one: the
+    # robot is tracking that plan, a few centimetres behind it (0: measured phase only).
+    reference_tolerance_m: float = field(default=0.05, metadata=bounds(0.0, 0.5))
+    # This many rejections in a row (no candidate feasible) end the episode as infeasible.
+    max_rejections: int = field(default=3, metadata=bounds(1, 100))
+    # Wall-clock limit of an episode, per phase of the budget (phases last at most 2 s by default).
+    time_limit_per_phase_s: float = field(default=2.5, metadata=bounds(0.1, 10.0))

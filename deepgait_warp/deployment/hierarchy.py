@@ -1,0 +1,317 @@
+"""The hierarchy in physics: the gait planner proposes support phases from each robot's measured
+state, the transition LP checks them, the gait controller tracks them over the joint PD.
+
+Timing, for every robot on its own clock (all robots batched; the planner and the LP run only for
+the robots that switch phase in a control step):
+
+1. **start**: the robot is spawned on the episode's start footholds (the planner's initial phase,
+   the joints by inverse kinematics) and stands ``settle_s`` on them;
+2. **phase 0** is the start phase re-measured (below); the controller's clock starts at its
+   reference instant (its t_elapsed has passed), so it lasts its t_switch;
+3. **at each switch into phase k** (the controller's plan clock crossing the end of phase k-1,
+   and at the start for k = 0) the planner observes phase k *as measured*: the base pose and
+   velocity from the simulator, every foot where it actually is (contact point: foot-sphere
+   centre less its radius), the contact set and timings of the phase it planned. It proposes
+   phase k+1 (heightmap around the measured base, goal direction, phases used); the LP checks
+   measured phase k -> proposal;
+4. **accepted**: the proposal becomes plan phase k+1 (footholds, contacts, duration
+   t_elapsed + t_switch), so that a foot lifting in phase k swings to its proposed foothold;
+   **rejected**: phase k+1 becomes an all-feet stance of ``fallback_stance_s`` on the measured
+   feet (a lifting foot lands back where it lifted off) and the planner tries again at its end;
+   ``max_rejections`` rejections in a row end the episode as infeasible;
+5. the episode ends when the measured base is within the success radius of the goal (reached),
+   the controller's termination fires (fell), or the phase budget runs out (time-out).
+
+After the last written phase the plan holds an all-feet stance, so a robot whose planner has
+not answered yet, or whose episode ended, stands.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import torch
+
+from deepgait_warp.controller.config import ControllerEnvConfig
+from deepgait_warp.controller.env import ControllerEnv, quat_from_euler
+from deepgait_warp.controller.phase_plan import PhasePlan
+from deepgait_warp.controller.sim_backend import SimBackend
+from deepgait_warp.deployment.config import DeploymentConfig
+from deepgait_warp.deployment.outcomes import FELL, INFEASIBLE, REACHED, RUNNING, TIME_OUT
+from deepgait_warp.phases import matrix_to_rpy
+from deepgait_warp.planner.actions import decode_actions, neutral_base
+from deepgait_warp.planner.config import PlannerEnvConfig
+from deepgait_warp.planner.observations import build_observations, state_vector
+from deepgait_warp.planner.state import PhaseBatch
+from deepgait_warp.robot.kinematics import inverse_kinematics
+from deepgait_warp.transition_status import FEASIBLE
+
+
+def measured_phase(state, rows: torch.Tensor, planned: PhaseBatch, foot_radius_m: float) -> PhaseBatch:
+    """The planner's view of robots ``rows`` now: measured base pose, velocity and feet (contact
+    points), with the contact set and timings of the phase it planned (``planned``, len(rows))."""
+    rot = state.base_rot_w[rows]
+    feet = state.feet_w[rows].clone()
+    feet[..., 2] -= foot_radius_m
+    return PhaseBatch(euler=matrix_to_rpy(rot), position=state.base_pos_w[rows].clone(),
+                      velocity=torch.einsum("nij,nj->ni", rot, state.lin_vel_b[rows]), feet=feet,
+                      contacts=planned.contacts.clone(), t_elapsed=planned.t_elapsed.clone(),
+                      t_switch=planned.t_switch.clone())
+
+
+class Hierarchy:
+    """N robots walking from the planner's start phases towards its goals (module doc).
+
+    ``planner_policy``: obs TensorDict -> planner actions; ``controller``: a policy on the
+    controller's observation, or anything with ``for_env(env)`` returning one (the model-based
+    controller); ``view``/``transition``: the planner env's terrain view and transition check
+    (the same terrain object the simulator is built from)."""
+
+    def __init__(self, planner_policy, controller, planner_cfg: PlannerEnvConfig, view, transition,
+                 start: PhaseBatch, goal: torch.Tensor, max_phases: int,
+                 cfg: DeploymentConfig | None = None, controller_cfg: ControllerEnvConfig | None = None,
+                 seed: int = 0):
+        self.cfg = cfg = cfg or DeploymentConfig()
+        self.planner_policy, self.planner_cfg = planner_policy, planner_cfg
+        self.view, self.transition = view, transition
+        self.max_phases = int(max_phases)
+        n = start.num
+        self.num_envs = n
+        episode_s = min(600.0, cfg.settle_s + self.max_phases * cfg.time_limit_per_phase_s)
+        base_cfg = controller_cfg or ControllerEnvConfig()
+        ccfg = dataclasses.replace(base_cfg, num_envs=n, terrain=planner_cfg.terrain,
+                                   terrain_seed=planner_cfg.terrain_seed, episode_length_s=episode_s)
+        backend = SimBackend(view.terrain, n, ccfg.device, seed=seed,
+                             base_mass_kg=ccfg.reset.base_mass_kg or None,
+                             shank_length_m=ccfg.reset.shank_length_m or None,
+                             joint_torque_limit_nm=ccfg.joint_torque_limit_nm)
+        start_xy, start_yaw = start.position[:, :2].float(), start.yaw.float()
+
+        def at_starts(_gen, m):  # the env's own (re)spawns land on the episodes' starts
+            return start_xy[:m], start_yaw[:m]
+
+        self.env = env = ControllerEnv(ccfg, backend=backend, seed=seed, pose_sampler=at_starts)
+        self.device = env.device
+        self.foot_radius_m = float(backend.foot_point_height_m)
+        self.act = controller.for_env(env) if hasattr(controller, "for_env") else controller
+        self.goal = goal.to(self.device).float()
+        self.planned = start.clone()                       # the planner's phase k of every robot
+        self.outcome = torch.full((n,), RUNNING, dtype=torch.long, device=self.device)
+        self.written = torch.ones(n, dtype=torch.long, device=self.device)    # plan phases filled
+        self.phases_used = torch.zeros(n, dtype=torch.long, device=self.device)
+        self.rejections_in_row = torch.zeros(n, dtype=torch.long, device=self.device)
+        self.rejections = torch.zeros(n, dtype=torch.long, device=self.device)
+        self.retries = torch.zeros(n, dtype=torch.long, device=self.device)   # proposals rescued by a retry
+        self.reference_accepts = torch.zeros(n, dtype=torch.long, device=self.device)  # checked on the plan
+        self.gen = torch.Generator(device=self.device).manual_seed(int(seed))
+        self.end_time_s = torch.full((n,), math.nan, device=self.device)
+        self.replan_calls = 0
+        self.clock_s = 0.0                                 # time since the episodes started
+        # The deployment's plan: slot 0 the current phase, one slot per phase of the budget, a held
+        # stance after the last written one.
+        p = self.max_phases + 2
+        self.env.plan = PhasePlan.build(torch.zeros(n, p, 4, 3, device=self.device),
+                                        torch.ones(n, p, 4, dtype=torch.bool, device=self.device),
+                                        torch.full((n, p), 1e6, device=self.device))
+        self._spawn(start)
+
+    # -- episode start -----------------------------------------------------------------------
+    def _spawn(self, start: PhaseBatch) -> None:
+        """Every robot on its start footholds, level, heading as planned; stand ``settle_s``."""
+        env, cfg, n, dev = self.env, self.cfg, self.num_envs, self.device
+        ids = torch.arange(n, device=dev)
+        feet = start.feet.to(dev).float().clone()
+        feet[..., 2] += self.foot_radius_m                            # foot-sphere centres
+        yaw = start.yaw.to(dev).float()
+        zero = torch.zeros(n, device=dev)
+        quat = quat_from_euler(zero, zero, yaw)
+        base_z = start.position[:, 2].to(dev).float()
+        clearance = cfg.spawn_clearance_m
+        base = torch.cat([start.position[:, :2].to(dev).float(), (base_z + clearance).unsqueeze(1)], 1)
+        c, s = yaw.cos().view(n, 1), yaw.sin().view(n, 1)
+        rel = feet - base.unsqueeze(1)
+        rel[..., 2] += clearance                                       # the feet hang above their footholds
+        feet_b = torch.stack([c * rel[..., 0] + s * rel[..., 1], -s * rel[..., 0] + c * rel[..., 1], rel[..., 2]], -1)
+        joints, _ = inverse_kinematics(feet_b, env.cfg.reset.shank_length_m or None)
+        env.backend.reset(ids, base, quat, joints.float())
+        env.prev_targets[:] = joints.float()
+        env.state = env.backend.read_state()
+        env.prev_feet = env.state.feet_w.clone()
+        env.plan.write_from(ids, torch.zeros(n, dtype=torch.long, device=dev), feet,
+                            torch.ones(n, 4, dtype=torch.bool, device=dev), torch.full((n,), 1e6, device=dev))
+        env.restart_plan_clock(ids)
+        self._tell_base(ids, torch.zeros(n, dtype=torch.long, device=dev), start, torch.zeros(n, device=dev))
+        env.counting.zero_()
+        obs = env.get_observations()
+        with torch.no_grad():
+            for _ in range(int(round(cfg.settle_s / env.dt))):
+                obs, _, _, _ = env.step(self.act(obs))
+        # Phase 0: the start phase as measured, the clock at its reference instant.
+        state = env.state
+        self.planned = measured_phase(state, ids, self.planned, self.foot_radius_m)
+        feet0 = self.planned.feet.clone()
+        feet0[..., 2] += self.foot_radius_m
+        env.plan.write_from(ids, torch.zeros(n, dtype=torch.long, device=dev), feet0, self.planned.contacts,
+                            (self.planned.t_elapsed + self.planned.t_switch).float())
+        env.plan.t0[:] = self.planned.t_elapsed.float()
+        self._tell_base(ids, torch.zeros(n, dtype=torch.long, device=dev), self.planned, env.plan.t0.clone())
+        env.restart_plan_clock(ids)
+        env.counting.fill_(1)
+        env.reset_metrics()
+        self.obs = env.get_observations()
+
+    # -- the loop ----------------------------------------------------------------------------
+    @property
+    def active(self) -> torch.Tensor:
+        return self.outcome == RUNNING
+
+    def step(self) -> None:
+        """One control step (10 ms) of every robot: replan where a phase begins, then the controller."""
+        env = self.env
+        idx, _, _, _ = env.plan.query(env.time_s)
+        need = self.active & (idx >= self.written - 1)
+        if bool(need.any()):
+            self._replan(need.nonzero().squeeze(1))
+        self.obs, _, dones, extras = env.step(self.act(self.obs))
+        self.clock_s += env.dt
+        fell = self.active & dones & ~extras["time_outs"]
+        self._finish(fell, FELL)
+        dist = (env.state.base_pos_w[:, :2] - self.goal[:, :2]).norm(dim=1)
+        self._finish(self.active & (dist <= self.planner_cfg.episode.success_radius_m), REACHED)
+        self._finish(self.active & extras["time_outs"], TIME_OUT)
+
+    def run(self, progress=None, recorders=()) -> dict[str, torch.Tensor]:
+        """Step until every episode has ended; returns per-robot outcome, end time, phases used
+        and LP rejections. ``recorders`` (``recording.py``) capture after every step."""
+        steps = 0
+        limit = int(math.ceil(self.env.cfg.episode_length_s / self.env.dt)) + 1
+        with torch.no_grad():
+            for recorder in recorders:
+                recorder.capture()
+            while bool(self.active.any()) and steps < limit:
+                self.step()
+                steps += 1
+                for recorder in recorders:
+                    recorder.capture()
+                if progress is not None and steps % 500 == 0:
+                    progress(steps, int(self.active.sum()))
+        self._finish(self.active, TIME_OUT)
+        return {"outcome": self.outcome.clone(), "end_time_s": self.end_time_s.clone(),
+                "phases": self.phases_used.clone(), "rejections": self.rejections.clone(),
+                "retries": self.retries.clone(), "reference_accepts": self.reference_accepts.clone(), "steps": steps}
+
+    def _finish(self, mask: torch.Tensor, outcome: int) -> None:
+        if not bool(mask.any()):
+            return
+        self.outcome[mask] = outcome
+        self.end_time_s[mask] = self.clock_s
+        self.env.counting[mask] = 0
+
+    def _tell_base(self, rows: torch.Tensor, slot: torch.Tensor, phase: PhaseBatch, ref_time_s: torch.Tensor) -> None:
+        """A controller that follows the planner's base motion (``planned_base.py``) learns the base
+        pose of the phase just written and the plan time it is planned for."""
+        if hasattr(self.act, "set_phase_base"):
+            self.act.set_phase_base(rows, slot, phase.position, phase.yaw, ref_time_s)
+
+    def _timed(self, now: PhaseBatch, rows: torch.Tensor) -> PhaseBatch:
+        """``now`` with the timings of the instant it was measured at: t_elapsed the plan time since
+        the phase began, t_switch the plan time left in it (at a switch-in: 0 and the whole phase).
+        The LP checks the motion from this instant; the planner observes the timings it planned."""
+        plan, env = self.env.plan, self.env
+        k = self.written[rows] - 1
+        end = plan.phase_end[rows, k]
+        t = env.time_s[rows] + plan.t0[rows]
+        elapsed = (t - (end - plan.durations[rows, k])).clamp(min=0.0)
+        return dataclasses.replace(now, t_elapsed=elapsed.to(now.t_elapsed.dtype),
+                                   t_switch=(end - t).clamp(min=1e-3).to(now.t_switch.dtype))
+
+    def _check_on_reference(self, planned: PhaseBatch, timed: PhaseBatch, proposal: PhaseBatch,
+                            accepted: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
+        """Rejected rows whose measured base is within ``reference_tolerance_m`` of the planned one:
+        the proposal checked from the planned phase (timed as measured) instead; counted."""
+        near = (timed.position - planned.position.to(timed.position)).norm(dim=1) <= self.cfg.reference_tolerance_m
+        ask = (~accepted & near).nonzero().squeeze(1)
+        if ask.numel() == 0:
+            return accepted
+        pick = lambda batch: PhaseBatch(**{k: v[ask] for k, v in batch.__dict__.items()})  # noqa: E731
+        reference = dataclasses.replace(pick(planned), t_elapsed=timed.t_elapsed[ask], t_switch=timed.t_switch[ask])
+        ok = self.transition(reference, pick(proposal)) == FEASIBLE
+        accepted = accepted.clone()
+        accepted[ask[ok]] = True
+        self.reference_accepts[rows[ask[ok]]] += 1
+        return accepted
+
+    def _retry(self, now: PhaseBatch, timed: PhaseBatch, actions: torch.Tensor, proposal: PhaseBatch,
+               accepted: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
+        """Rejected rows: ``retry_candidates`` actions around the planner's, checked in one batch; the
+        first feasible one replaces the proposal (in place). Returns the new accepted mask."""
+        cfg = self.cfg
+        bad = (~accepted).nonzero().squeeze(1)
+        k = cfg.retry_candidates
+        src = bad.repeat_interleave(k)
+        noise = torch.randn(src.numel(), actions.shape[1], generator=self.gen, device=self.device)
+        candidate = actions[src] + cfg.retry_noise * noise
+        base = PhaseBatch(**{name: value[src] for name, value in now.__dict__.items()})
+        tried, _ = decode_actions(candidate, base, self.view.height_at, self.planner_cfg.action)
+        start = PhaseBatch(**{name: value[src] for name, value in timed.__dict__.items()})
+        ok = (self.transition(start, tried) == FEASIBLE).view(-1, k)
+        found = ok.any(1)
+        pick = (torch.arange(bad.numel(), device=self.device) * k + ok.float().argmax(1))[found]
+        if bool(found.any()):
+            proposal.set_rows(bad[found], PhaseBatch(**{name: value[pick] for name, value in tried.__dict__.items()}))
+            self.retries[rows[bad[found]]] += 1
+        accepted = accepted.clone()
+        accepted[bad[found]] = True
+        return accepted
+
+    def _replan(self, rows: torch.Tensor) -> None:
+        """Robots ``rows`` have just entered their newest plan phase k: plan phase k+1 (module doc)."""
+        env, cfg, pcfg = self.env, self.cfg, self.planner_cfg
+        self.replan_calls += 1
+        over = self.phases_used[rows] >= self.max_phases
+        if bool(over.any()):
+            self._finish(torch.zeros_like(self.active).index_fill_(0, rows[over], True), TIME_OUT)
+            rows = rows[~over]
+            if rows.numel() == 0:
+                return
+        planned = PhaseBatch(**{k: v[rows] for k, v in self.planned.__dict__.items()})
+        now = measured_phase(env.state, rows, planned, self.foot_radius_m)
+        heightmap = self.view.heightmaps(now.position, now.yaw)
+        state = state_vector(now, self.goal[rows], self.phases_used[rows], self.max_phases, pcfg.goal_distance_clip_m)
+        actions = self.planner_policy(build_observations(heightmap, state, pcfg.heightmap_clip_m))
+        proposal, _ = decode_actions(actions.to(self.device).float(), now, self.view.height_at, pcfg.action)
+        timed = self._timed(now, rows)
+        accepted = self.transition(timed, proposal) == FEASIBLE
+        if cfg.reference_tolerance_m > 0.0 and not bool(accepted.all()):
+            accepted = self._check_on_reference(planned, timed, proposal, accepted, rows)
+        if cfg.retry_candidates > 0 and not bool(accepted.all()):
+            accepted = self._retry(now, timed, actions.to(self.device).float(), proposal, accepted, rows)
+
+        # Rejected: an all-feet stance on the measured feet, at rest, the base moving to the planner's
+        # neutral base of that stance (balanced, inside every foot's reach), level, same heading.
+        half = torch.full_like(now.t_elapsed, 0.5 * cfg.fallback_stance_s)
+        four = torch.ones_like(now.contacts)
+        neutral_xy, neutral_z = neutral_base(now.feet, four, now.yaw)
+        euler = torch.zeros_like(now.euler)
+        euler[:, 2] = now.yaw
+        fallback = PhaseBatch(euler=euler, position=torch.cat([neutral_xy, neutral_z.unsqueeze(1)], 1),
+                              velocity=torch.zeros_like(now.velocity), feet=now.feet, contacts=four,
+                              t_elapsed=half, t_switch=half)
+        nxt = fallback.clone()
+        nxt.assign(accepted, proposal)
+        for name, value in nxt.__dict__.items():
+            getattr(self.planned, name)[rows] = value.to(getattr(self.planned, name).dtype)
+        feet = nxt.feet.float().clone()
+        feet[..., 2] += self.foot_radius_m
+        slot = self.written[rows]
+        env.plan.write_from(rows, slot, feet, nxt.contacts, (nxt.t_elapsed + nxt.t_switch).float())
+        env.touchdowns.rescan(rows, env.plan, slot)
+        self._tell_base(rows, slot, nxt, env.plan.phase_end[rows, slot - 1] + nxt.t_elapsed.float())
+        self.written[rows] += 1
+        self.phases_used[rows] += 1
+        self.rejections[rows] += (~accepted).long()
+        self.rejections_in_row[rows] = torch.where(accepted, 0, self.rejections_in_row[rows] + 1)
+        give_up = torch.zeros_like(self.active)
+        give_up[rows] = self.rejections_in_row[rows] >= cfg.max_rejections
+        self._finish(give_up & self.active, INFEASIBLE)

@@ -1,0 +1,182 @@
+"""GP -> GC -> PD: growing plans, the touchdown rescan, the hierarchy's endings, ``deepgait run``."""
+
+import ast
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from deepgait_warp.cli import main
+from deepgait_warp.controller.phase_plan import PhasePlan
+from deepgait_warp.controller.touchdowns import TouchdownTracker
+from deepgait_warp.deployment.outcomes import FELL, INFEASIBLE, REACHED, RUNNING
+from deepgait_warp.transition_status import INFEASIBLE as LP_INFEASIBLE
+
+PACKAGE = Path(__file__).resolve().parent.parent / "deepgait_warp"
+
+
+def _empty_plan(n: int, p: int) -> PhasePlan:
+    return PhasePlan.build(torch.zeros(n, p, 4, 3), torch.ones(n, p, 4, dtype=torch.bool), torch.full((n, p), 1e6))
+
+
+def test_write_from_grows_a_plan_and_holds_a_stance_after_the_last_phase():
+    plan = _empty_plan(2, 5)
+    phase_end = plan.phase_end
+    rows, slot = torch.tensor([1]), torch.tensor([1])
+    f1 = torch.arange(12.0).view(1, 4, 3)
+    plan.write_from(rows, slot, f1, torch.tensor([[False, True, True, True]]), torch.tensor([0.4]))
+    assert plan.contacts[1, 1].tolist() == [False, True, True, True]
+    assert plan.contacts[1, 2:].all() and plan.contacts[0].all()          # a held stance; row 0 untouched
+    assert torch.equal(plan.footholds[1, 3], f1[0])
+    # The swinging LF targets its next closed foothold: the held stance's, then the next written phase's.
+    assert torch.equal(plan.targets[1, 1, 0], f1[0, 0])
+    f2 = f1 + 0.25
+    plan.write_from(rows, torch.tensor([2]), f2, torch.ones(1, 4, dtype=torch.bool), torch.tensor([0.5]))
+    assert torch.equal(plan.targets[1, 1, 0], f2[0, 0])
+    assert plan.phase_end is phase_end                                    # kernels' views stay valid
+    assert plan.phase_end[1, :3].tolist() == pytest.approx([1e6, 1e6 + 0.4, 1e6 + 0.9], rel=1e-6)
+
+
+def test_rescan_moves_only_the_touchdowns_that_lay_in_the_rewritten_phases():
+    plan = _empty_plan(1, 6)
+    tracker = TouchdownTracker(1, torch.device("cpu"), dt_s=0.01, episode_length_s=10.0, window_s=0.1, radius_m=0.05,
+                               skip_s=0.0, stance_height_m=0.47, min_flight_s=0.02, min_lift_m=0.01)
+    # LF swings in phase 1 and lands in 2; RF swings in phase 3 and lands in 4.
+    plan.contacts[0, 1, 0] = False
+    plan.contacts[0, 3, 1] = False
+    tracker.pointer[0] = torch.tensor([2, 6, 0, 6], dtype=torch.int32)  # LF pending, RF/RH exhausted, LH unsearched
+    tracker.rescan(torch.tensor([0]), plan, torch.tensor([3]))
+    assert tracker.pointer[0].tolist() == [2, 4, 0, 6]
+
+
+def _hierarchy(n=2, goal_at_start=False, transition=None, max_phases=8, seed=3):
+    from deepgait_warp.deployment.hierarchy import Hierarchy
+    from deepgait_warp.deployment.planned_base import PlannedBaseController
+    from deepgait_warp.planner.env import PlannerEnv
+    from deepgait_warp.planner.evaluate import env_config_for
+    from deepgait_warp.planner.policy import load_planner_policy, shipped_policy_path
+
+    policy = load_planner_policy(shipped_policy_path("flat_world"))
+    cfg = env_config_for(policy.meta, "flat_world", n, seed)
+    penv = PlannerEnv(cfg)
+    start, goal = penv.phase.clone(), penv.goal.clone()
+    if goal_at_start:
+        goal = start.position.clone()
+    return Hierarchy(policy, PlannedBaseController(), cfg, penv.view, transition or penv.transition, start, goal,
+                     max_phases, seed=seed)
+
+
+def test_a_goal_at_the_start_is_reached_at_once_without_a_fall():
+    h = _hierarchy(goal_at_start=True)
+    h.step()
+    assert h.outcome.tolist() == [REACHED, REACHED]
+    assert h.env.counting.eq(0).all()                      # ended episodes leave the metrics
+
+
+def test_rejected_proposals_become_stances_and_end_the_episode_as_infeasible():
+    def reject_all(prev, nxt):
+        return torch.full((prev.num,), LP_INFEASIBLE, dtype=torch.long)
+
+    h = _hierarchy(transition=reject_all)
+    out = h.run()
+    assert out["outcome"].tolist() == [INFEASIBLE, INFEASIBLE]
+    k = h.cfg.max_rejections
+    assert out["rejections"].tolist() == [k, k]
+    # Every phase written after the start is the all-feet fallback stance: the robots stood.
+    assert h.env.plan.contacts[:, : k + 1].all()
+    assert int(h.env.tracking_summary()["falls"]) == 0
+
+
+def test_the_planner_walks_the_robots_on_their_measured_state():
+    h = _hierarchy(n=4, max_phases=12)
+    start_dist = (h.env.state.base_pos_w[:, :2] - h.goal[:, :2]).norm(dim=1)
+    for _ in range(250):
+        h.step()
+    assert (h.phases_used >= 3).all()                     # replanned at every phase switch
+    assert (~h.env.plan.contacts).any()                    # feet were lifted
+    assert int((h.rejections < h.phases_used).sum()) == 4  # proposals were accepted
+    walking = h.outcome != FELL
+    dist = (h.env.state.base_pos_w[:, :2] - h.goal[:, :2]).norm(dim=1)
+    assert bool(walking.any()) and (dist[walking] < start_dist[walking]).all()
+    assert (h.outcome[walking] == RUNNING).any() or (h.outcome == REACHED).any()
+
+
+def test_planner_and_controller_meet_only_in_deployment():
+    def imports(folder: str) -> set[str]:
+        found = set()
+        for path in (PACKAGE / folder).glob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.ImportFrom) and node.module:
+                    found.add(node.module)
+                elif isinstance(node, ast.Import):
+                    found |= {a.name for a in node.names}
+        return found
+
+    planner, controller = imports("planner"), imports("controller")
+    assert not {m for m in planner if m.startswith(("deepgait_warp.controller", "deepgait_warp.deployment",
+                                                     "deepgait_warp.sim"))}
+    assert not {m for m in controller if m.startswith(("deepgait_warp.planner", "deepgait_warp.deployment"))}
+    deployment = imports("deployment")
+    assert any(m.startswith("deepgait_warp.planner") for m in deployment)
+    assert any(m.startswith("deepgait_warp.controller") for m in deployment)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--planner", "astar"], "--planner: 'astar' is not allowed"),
+    (["--controller", "pid"], "--controller: 'pid' is not allowed"),
+    (["--controller", "policy"], "--controller policy: needs --controller-policy FILE"),
+    (["--terrain", "temple_ascent", "--section", "moat"], "--section: unknown section 'moat'"),
+    (["--payload-kg", "50"], "--payload-kg: 50 is out of range"),
+    (["--episodes", "0"], "--episodes"),
+])
+def test_run_rejects_bad_input_in_one_line(argv, message, capsys):
+    assert main(["run", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+
+
+def test_run_refuses_a_controller_policy_that_is_a_planner(capsys):
+    from deepgait_warp.planner.policy import shipped_policy_path
+
+    argv = ["run", "--controller", "policy", "--controller-policy", str(shipped_policy_path("flat_world"))]
+    assert main(argv) == 2
+    assert "planner" in capsys.readouterr().err
+
+
+def test_run_writes_its_table_and_result(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", "--terrain", "flat_world", "--episodes", "2", "--seed", "3", "--out", str(out), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    row = result["rows"][0]
+    assert (row["planner"], row["controller"], row["episodes"]) == ("policy", "planned_base", 2)
+    assert 0.0 <= row["esr"] <= 1.0 and 0.0 <= row["planner_only_esr"] <= 1.0
+    assert row["esr"] + row["fell_rate"] + row["infeasible_rate"] + row["time_out_rate"] == pytest.approx(1.0)
+    assert json.loads((out / "result.json").read_text())["rows"] == result["rows"]
+    assert "| all episodes | policy | planned_base | 2 |" in (out / "table.md").read_text()
+
+
+def test_run_records_a_gif_and_a_trajectory_file(tmp_path, capsys):
+    import numpy as np
+
+    gif, npz = tmp_path / "rec" / "walk.gif", tmp_path / "rec" / "walk.npz"
+    argv = ["run", "--terrain", "flat_world", "--episodes", "2", "--seed", "3", "--record", str(gif),
+            "--record-robots", "1", "--trajectory", str(npz)]
+    assert main(argv) == 0
+    assert gif.read_bytes()[:6] == b"GIF89a" and gif.with_suffix(".png").read_bytes()[:4] == b"\x89PNG"
+    data = np.load(npz)
+    t, n = data["time_s"].shape[0], 2
+    assert data["base_pos_w"].shape == (t, n, 3) and data["contacts"].shape == (t, n, 4) and t > 100
+    assert np.all(np.diff(data["time_s"]) > 0)
+    assert not list(tmp_path.rglob("*.tmp*"))
+
+
+@pytest.mark.parametrize("flag, value, message", [
+    ("--record", "walk.mp4", "--record: 'walk.mp4' must end in .gif"),
+    ("--trajectory", "walk.csv", "--trajectory: 'walk.csv' must end in .npz"),
+    ("--record", "{file}/walk.gif", "cannot be written"),
+])
+def test_run_refuses_recordings_it_cannot_write_before_any_work(flag, value, message, tmp_path, capsys):
+    (tmp_path / "a_file").write_text("not a folder")
+    assert main(["run", flag, value.format(file=tmp_path / "a_file")]) == 2
+    assert message in capsys.readouterr().err
