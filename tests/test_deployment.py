@@ -128,6 +128,7 @@ def test_planner_and_controller_meet_only_in_deployment():
     (["--controller", "policy"], "--controller policy: needs --controller-policy FILE"),
     (["--terrain", "temple_ascent", "--section", "moat"], "--section: unknown section 'moat'"),
     (["--payload-kg", "50"], "--payload-kg: 50 is out of range"),
+    (["--shank-scale", "1.5"], "--shank-scale: 1.5 is out of range"),
     (["--episodes", "0"], "--episodes"),
 ])
 def test_run_rejects_bad_input_in_one_line(argv, message, capsys):

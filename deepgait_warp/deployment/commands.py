@@ -38,6 +38,8 @@ def register(subparsers) -> None:
                    help=f"comma-separated controllers ({', '.join(CONTROLLERS)}; default planned_base)")
     p.add_argument("--controller-policy", help="controller .pt for --controller policy")
     p.add_argument("--payload-kg", type=float, default=0.0, help="mass added to the base (kg, default 0)")
+    p.add_argument("--shank-scale", type=float, default=1.0,
+                   help="shank length as a multiple of the robot's (0.8 to 1.2, default 1; the planner is not told)")
     p.add_argument("--torque-limit-nm", type=float, default=40.0, help="joint torque limit (N m, default 40)")
     p.add_argument("--record", help="animated GIF of the first row's first robots (camera following each)")
     p.add_argument("--record-robots", type=int_at_least(1), default=2, help="robots shown in --record (default 2)")
@@ -60,7 +62,7 @@ def _controller_policy(path: str | None):
     return policy
 
 
-def _controller_config(payload_kg: float, torque_limit_nm: float):
+def _controller_config(payload_kg: float, torque_limit_nm: float, shank_scale: float = 1.0):
     import dataclasses
 
     from deepgait_warp.config import validate
@@ -69,9 +71,14 @@ def _controller_config(payload_kg: float, torque_limit_nm: float):
 
     if not 0.0 <= payload_kg <= 30.0:
         raise UserInputError(f"--payload-kg: {payload_kg:g} is out of range; expected 0 to 30 kg")
+    if not 0.8 <= shank_scale <= 1.2:
+        raise UserInputError(f"--shank-scale: {shank_scale:g} is out of range; expected 0.8 to 1.2")
     cfg = ControllerEnvConfig(joint_torque_limit_nm=torque_limit_nm)
     if payload_kg:
         cfg = dataclasses.replace(cfg, reset=dataclasses.replace(cfg.reset, base_mass_kg=ANYMAL_B.base.mass_kg + payload_kg))
+    if shank_scale != 1.0:
+        cfg = dataclasses.replace(cfg, reset=dataclasses.replace(cfg.reset,
+                                                                 shank_length_m=ANYMAL_B.shank_length_m * shank_scale))
     validate(cfg, "controller")
     return cfg
 
@@ -101,7 +108,7 @@ def cmd_run(args) -> int:
     controllers = _names(args.controller, CONTROLLERS, "--controller")
     if "policy" in controllers and args.controller_policy is None:
         raise UserInputError("--controller policy: needs --controller-policy FILE")
-    ccfg = _controller_config(args.payload_kg, args.torque_limit_nm)
+    ccfg = _controller_config(args.payload_kg, args.torque_limit_nm, args.shank_scale)
     out_dir = Path(args.out) if args.out else None
     if out_dir is not None and out_dir.exists() and not out_dir.is_dir():
         raise UserInputError(f"--out: {str(out_dir)!r} is a file; expected a folder")
@@ -138,6 +145,7 @@ def cmd_run(args) -> int:
             written.append(str(npz))
     result["planner_policy"] = str(planner_path)
     result["payload_kg"] = args.payload_kg
+    result["shank_scale"] = args.shank_scale
     result["files"] = written
     table = format_table(result)
     if out_dir is not None:

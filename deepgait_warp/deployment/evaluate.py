@@ -155,7 +155,7 @@ def evaluate_deployment(planner_policy, terrain_name: str, section_choice: str |
     ccfg = controller_cfg or ControllerEnvConfig()
     return {"terrain": terrain_name, "terrain_seed": cfg.terrain_seed, "seed": seed,
             "training_seed": training_seed(meta), "joint_torque_limit_nm": ccfg.joint_torque_limit_nm,
-            "base_mass_kg": ccfg.reset.base_mass_kg or None,
+            "base_mass_kg": ccfg.reset.base_mass_kg or None, "shank_length_m": ccfg.reset.shank_length_m or None,
             "deployment": to_dict(deploy_cfg or DeploymentConfig()), "rows": rows, "recorders": attached}
 
 
@@ -169,7 +169,8 @@ def format_table(result: dict) -> str:
     held = "held out" if trained is not None and trained != result["seed"] else "NOT held out"
     lines = [f"GP -> GC -> PD on {result['terrain']} (terrain seed {result['terrain_seed']}), evaluation seed "
              f"{result['seed']} ({held}), torque limit {result['joint_torque_limit_nm']:g} N m"
-             + (f", base mass {result['base_mass_kg']:g} kg" if result.get("base_mass_kg") else ""),
+             + (f", base mass {result['base_mass_kg']:g} kg" if result.get("base_mass_kg") else "")
+             + (f", shank {result['shank_length_m']:.3f} m" if result.get("shank_length_m") else ""),
              "",
              "| section | planner | controller | episodes | physics ESR % | planner-only ESR % | gap (points) "
              "| fell % | infeasible % | time-out % | LP rejections / ep | footholds within 5 cm % | time to goal s |",
