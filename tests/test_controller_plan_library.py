@@ -46,6 +46,14 @@ def make_env(path, share: float, n: int = 6, seed: int = 0, **kw):
     return ControllerEnv(cfg, backend=be, seed=seed), be
 
 
+def test_the_written_file_holds_the_schema_both_sides_import(library):
+    from deepgait_warp.plan_file import ARRAY_KEYS, META_KEYS, VERSION
+
+    data = np.load(library)
+    assert set(ARRAY_KEYS + META_KEYS) <= set(data.files) <= set(ARRAY_KEYS + META_KEYS) | {"seed", "policy"}
+    assert int(data["version"]) == VERSION
+
+
 def test_file_round_trip_and_padding(library):
     data = np.load(library)
     lib = load_plan_library(library, "flat_world", 0)

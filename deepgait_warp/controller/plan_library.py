@@ -1,7 +1,7 @@
 """Phase plans from planner rollouts: a file of phase sequences, read with numpy and torch only.
 
 The controller sees phase plans, never the planner: ``deepgait plans export`` (in
-``deepgait_warp.planner.rollouts``, where the file format is described) writes E episodes of
+``deepgait_warp.planner.rollouts``; the file format is ``deepgait_warp.plan_file``) writes E episodes of
 accepted support phases; this module validates such a file against the controller's terrain and
 turns episodes into ``PhasePlan``s. No planner module is imported here.
 
@@ -31,11 +31,9 @@ import torch
 
 from deepgait_warp.controller.phase_plan import PhasePlan
 from deepgait_warp.errors import UserInputError
+from deepgait_warp.plan_file import ARRAY_KEYS, META_KEYS
+from deepgait_warp.plan_file import VERSION as PLAN_FILE_VERSION
 
-# The file format this reader understands (deepgait_warp.planner.rollouts.LIBRARY_VERSION).
-LIBRARY_VERSION = 1
-ARRAY_KEYS = ("footholds", "contacts", "t_elapsed", "t_switch", "num_phases", "start_pose", "reached")
-META_KEYS = ("terrain", "terrain_seed", "version")
 
 
 @dataclass
@@ -118,8 +116,8 @@ def load_plan_library(path: str | Path, terrain: str | None = None, terrain_seed
         version, lib_terrain, lib_seed = int(data["version"]), str(data["terrain"]), int(data["terrain_seed"])
     except (TypeError, ValueError):
         _fail(path, "version, terrain and terrain_seed must be single values")
-    if version != LIBRARY_VERSION:
-        _fail(path, f"format version {version}; expected {LIBRARY_VERSION}")
+    if version != PLAN_FILE_VERSION:
+        _fail(path, f"format version {version}; expected {PLAN_FILE_VERSION}")
     f = data["footholds"]
     if f.ndim != 4 or f.shape[2:] != (4, 3) or f.shape[0] < 1 or f.shape[1] < 1:
         _fail(path, f"footholds have shape {f.shape}; expected (E, P, 4, 3) with E, P >= 1")

@@ -6,20 +6,8 @@ first episode per environment, deterministic actions) and records, per episode, 
 support phases starting with the initial one; ``export_plan_library`` writes them as a ``.npz``
 file that ``deepgait_warp.controller.plan_library`` reads with numpy/torch only.
 
-File format (version ``LIBRARY_VERSION``; E kept episodes, P = max_phases + 1 phase slots):
-
-    footholds    (E, P, 4, 3) float32  world contact points on the terrain (m), legs LF RF LH RH
-    contacts     (E, P, 4)    bool     contact state of each foot in each phase
-    t_elapsed    (E, P)       float32  s from the phase's switch-in to its reference instant
-    t_switch     (E, P)       float32  s from the reference instant to its switch-out
-    num_phases   (E,)         int64    valid phases (>= 1; slots beyond repeat the last valid one)
-    start_pose   (E, 3)       float32  initial base x, y (m) and yaw (rad, in [-pi, pi)) of the episode
-    reached      (E,)         bool     whether the episode reached its goal
-    terrain      ()           str      terrain scenario name
-    terrain_seed ()           int64    the terrain layout's seed
-    seed         ()           int64    the planner env's seed (starts and goals)
-    policy       ()           str      the planner policy file
-    version      ()           int64    LIBRARY_VERSION
+File format: ``deepgait_warp.plan_file`` (the schema both sides import); P = max_phases + 1
+phase slots here.
 
 Kept episodes: those with at least ``min_phases`` valid phases (default 5: the initial stance
 plus four accepted transitions, about one crawl cycle). Episodes that ended in an infeasible
@@ -36,11 +24,11 @@ import torch
 
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.io_utils import atomic_path
+from deepgait_warp.plan_file import VERSION as PLAN_FILE_VERSION
 from deepgait_warp.planner.config import PlannerEnvConfig
 from deepgait_warp.planner.state import wrap_angle
 from deepgait_warp.transition_status import FEASIBLE
 
-LIBRARY_VERSION = 1
 DEFAULT_MIN_PHASES = 5
 
 
@@ -118,7 +106,7 @@ def export_plan_library(policy, cfg: PlannerEnvConfig, out_path: str | Path, pol
         "terrain_seed": np.array(cfg.terrain_seed, dtype=np.int64),
         "seed": np.array(cfg.seed, dtype=np.int64),
         "policy": np.array(str(policy_path)),
-        "version": np.array(LIBRARY_VERSION, dtype=np.int64),
+        "version": np.array(PLAN_FILE_VERSION, dtype=np.int64),
     }
     with atomic_path(out_path) as tmp, open(tmp, "wb") as f:  # a file object: np.savez adds no suffix
         np.savez_compressed(f, **data)
