@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 import time
 
 import torch
@@ -67,9 +68,25 @@ def controller_for(name: str, controller_policy=None):
     raise UserInputError(f"--controller: unknown controller {name!r}; expected one of {', '.join(CONTROLLERS)}")
 
 
+def _progress_line(hierarchy, t0: float, label: str):
+    """Every 500 control steps, one line on stderr: simulated time, episodes still running,
+    robot control steps (100 Hz) per second, and the time left at most (the episodes' time limit)."""
+    limit_s = hierarchy.env.cfg.episode_length_s
+
+    def show(steps: int, running: int) -> None:
+        wall = time.monotonic() - t0
+        sim_s = steps * hierarchy.env.dt
+        rate = steps * hierarchy.num_envs / max(wall, 1e-9)
+        left = (limit_s - sim_s) / max(sim_s / max(wall, 1e-9), 1e-9)
+        print(f"  {label}: {sim_s:.0f} s simulated, {running}/{hierarchy.num_envs} episodes running, "
+              f"{rate:,.0f} robot control steps/s, {wall:.0f} s elapsed, at most {left:.0f} s left", file=sys.stderr, flush=True)
+
+    return show
+
+
 def run_row(planner, controller, planner_cfg, view, section, budget: int, seed: int,
             deploy_cfg: DeploymentConfig | None = None, controller_cfg: ControllerEnvConfig | None = None,
-            planner_only: bool = True, recorders=()) -> dict:
+            planner_only: bool = True, recorders=(), label: str = "deployment") -> dict:
     """One row (module doc): ``planner_cfg.num_envs`` episodes in physics, and the same episodes
     in the planner's MDP. ``recorders``: callables hierarchy -> recorder (``recording.py``),
     saved by the caller from ``row["_recorders"]``."""
@@ -83,7 +100,7 @@ def run_row(planner, controller, planner_cfg, view, section, budget: int, seed: 
     hierarchy = Hierarchy(planner, controller, cfg, view, penv.transition, start, goal, budget,
                           cfg=deploy_cfg, controller_cfg=controller_cfg, seed=seed)
     attached = [make(hierarchy) for make in recorders]
-    out = hierarchy.run(recorders=attached)
+    out = hierarchy.run(recorders=attached, progress=_progress_line(hierarchy, t0, label))
     wall_s = time.monotonic() - t0
     n = cfg.num_envs
     outcome = out["outcome"].cpu()
@@ -146,8 +163,9 @@ def evaluate_deployment(planner_policy, terrain_name: str, section_choice: str |
             planner = planner_for(pname, planner_policy, cfg.action, budget, ep.gap_depth_m)
             for cname, controller in built.items():
                 first = not rows
+                label = f"{'all episodes' if section is None else section.name} / {pname} / {cname}"
                 row = run_row(planner, controller, cfg, view, section, budget, seed, deploy_cfg, controller_cfg,
-                              recorders=recorders if first else ())
+                              recorders=recorders if first else (), label=label)
                 if first:
                     attached = row.pop("_recorders", [])
                 rows.append({"section": "all episodes" if section is None else section.name,
