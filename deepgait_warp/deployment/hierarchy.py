@@ -98,8 +98,7 @@ class Hierarchy:
         self.goal = goal.to(self.device).float()
         self.planned = start.clone()                       # the planner's phase k of every robot
         self.outcome = torch.full((n,), RUNNING, dtype=torch.long, device=self.device)
-        self.written = torch.ones(n, dtype=torch.long, device=self.device)    # plan phases filled
-        self.phases_used = torch.zeros(n, dtype=torch.long, device=self.device)
+        self.phases_used = torch.zeros(n, dtype=torch.long, device=self.device)   # phases planned after phase 0
         self.rejections_in_row = torch.zeros(n, dtype=torch.long, device=self.device)
         self.rejections = torch.zeros(n, dtype=torch.long, device=self.device)
         self.retries = torch.zeros(n, dtype=torch.long, device=self.device)   # proposals rescued by a retry
@@ -165,6 +164,11 @@ class Hierarchy:
     @property
     def active(self) -> torch.Tensor:
         return self.outcome == RUNNING
+
+    @property
+    def written(self) -> torch.Tensor:
+        """(N,) plan phases filled: phase 0 and one per phase planned since."""
+        return self.phases_used + 1
 
     def step(self) -> None:
         """One control step (10 ms) of every robot: replan where a phase begins, then the controller."""
@@ -234,9 +238,8 @@ class Hierarchy:
         ask = (~accepted & near).nonzero().squeeze(1)
         if ask.numel() == 0:
             return accepted
-        pick = lambda batch: PhaseBatch(**{k: v[ask] for k, v in batch.__dict__.items()})  # noqa: E731
-        reference = dataclasses.replace(pick(planned), t_elapsed=timed.t_elapsed[ask], t_switch=timed.t_switch[ask])
-        ok = self.transition(reference, pick(proposal)) == FEASIBLE
+        reference = dataclasses.replace(planned.select(ask), t_elapsed=timed.t_elapsed[ask], t_switch=timed.t_switch[ask])
+        ok = self.transition(reference, proposal.select(ask)) == FEASIBLE
         accepted = accepted.clone()
         accepted[ask[ok]] = True
         self.reference_accepts[rows[ask[ok]]] += 1
@@ -252,14 +255,12 @@ class Hierarchy:
         src = bad.repeat_interleave(k)
         noise = torch.randn(src.numel(), actions.shape[1], generator=self.gen, device=self.device)
         candidate = actions[src] + cfg.retry_noise * noise
-        base = PhaseBatch(**{name: value[src] for name, value in now.__dict__.items()})
-        tried, _ = decode_actions(candidate, base, self.view.height_at, self.planner_cfg.action)
-        start = PhaseBatch(**{name: value[src] for name, value in timed.__dict__.items()})
-        ok = (self.transition(start, tried) == FEASIBLE).view(-1, k)
+        tried, _ = decode_actions(candidate, now.select(src), self.view.height_at, self.planner_cfg.action)
+        ok = (self.transition(timed.select(src), tried) == FEASIBLE).view(-1, k)
         found = ok.any(1)
         pick = (torch.arange(bad.numel(), device=self.device) * k + ok.float().argmax(1))[found]
         if bool(found.any()):
-            proposal.set_rows(bad[found], PhaseBatch(**{name: value[pick] for name, value in tried.__dict__.items()}))
+            proposal.set_rows(bad[found], tried.select(pick))
             self.retries[rows[bad[found]]] += 1
         accepted = accepted.clone()
         accepted[bad[found]] = True
@@ -275,7 +276,7 @@ class Hierarchy:
             rows = rows[~over]
             if rows.numel() == 0:
                 return
-        planned = PhaseBatch(**{k: v[rows] for k, v in self.planned.__dict__.items()})
+        planned = self.planned.select(rows)
         now = measured_phase(env.state, rows, planned, self.foot_radius_m)
         heightmap = self.view.heightmaps(now.position, now.yaw)
         state = state_vector(now, self.goal[rows], self.phases_used[rows], self.max_phases, pcfg.goal_distance_clip_m)
@@ -300,15 +301,13 @@ class Hierarchy:
                               t_elapsed=half, t_switch=half)
         nxt = fallback.clone()
         nxt.assign(accepted, proposal)
-        for name, value in nxt.__dict__.items():
-            getattr(self.planned, name)[rows] = value.to(getattr(self.planned, name).dtype)
+        self.planned.set_rows(rows, nxt)
         feet = nxt.feet.float().clone()
         feet[..., 2] += self.foot_radius_m
         slot = self.written[rows]
         env.plan.write_from(rows, slot, feet, nxt.contacts, (nxt.t_elapsed + nxt.t_switch).float())
         env.touchdowns.rescan(rows, env.plan, slot)
         self._tell_base(rows, slot, nxt, env.plan.phase_end[rows, slot - 1] + nxt.t_elapsed.float())
-        self.written[rows] += 1
         self.phases_used[rows] += 1
         self.rejections[rows] += (~accepted).long()
         self.rejections_in_row[rows] = torch.where(accepted, 0, self.rejections_in_row[rows] + 1)

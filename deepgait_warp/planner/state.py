@@ -57,6 +57,10 @@ class PhaseBatch:
     def rotation(self) -> torch.Tensor:
         return rotation_from_euler(self.euler)
 
+    def select(self, index) -> "PhaseBatch":
+        """The phases picked by a bool mask (N,) or an index tensor (as ``SupportPhase.select``)."""
+        return PhaseBatch(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
+
     def clone(self) -> "PhaseBatch":
         return PhaseBatch(**{f.name: getattr(self, f.name).clone() for f in fields(self)})
 
