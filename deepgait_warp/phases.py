@@ -31,27 +31,10 @@ from typing import Any
 import torch
 
 from deepgait_warp.errors import UserInputError
+from deepgait_warp.frames import matrix_to_rpy, rpy_to_matrix, yaw_of_matrix
 
 NUM_FEET = 4
 JSON_FIELDS = ("base_position", "base_rpy", "base_velocity", "feet", "contacts", "t_elapsed", "t_switch")
-
-
-def rpy_to_matrix(rpy: torch.Tensor) -> torch.Tensor:
-    """(N,3) roll, pitch, yaw in rad -> (N,3,3) rotation R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    r, p, y = rpy.unbind(-1)
-    cr, sr, cp, sp, cy, sy = r.cos(), r.sin(), p.cos(), p.sin(), y.cos(), y.sin()
-    row0 = torch.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], -1)
-    row1 = torch.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], -1)
-    row2 = torch.stack([-sp, cp * sr, cp * cr], -1)
-    return torch.stack([row0, row1, row2], -2)
-
-
-def matrix_to_rpy(rot: torch.Tensor) -> torch.Tensor:
-    """(N,3,3) rotation -> (N,3) roll, pitch, yaw in rad (inverse of ``rpy_to_matrix``)."""
-    pitch = torch.asin((-rot[..., 2, 0]).clamp(-1.0, 1.0))
-    roll = torch.atan2(rot[..., 2, 1], rot[..., 2, 2])
-    yaw = torch.atan2(rot[..., 1, 0], rot[..., 0, 0])
-    return torch.stack([roll, pitch, yaw], -1)
 
 
 @dataclass
@@ -100,7 +83,7 @@ class SupportPhase:
 
     def yaw(self) -> torch.Tensor:
         """(N,) heading in rad: the angle of the base x axis projected on the ground."""
-        return torch.atan2(self.base_rotation[:, 1, 0], self.base_rotation[:, 0, 0])
+        return yaw_of_matrix(self.base_rotation)
 
     def num_contacts(self) -> torch.Tensor:
         """(N,) number of stance feet."""

@@ -6,9 +6,8 @@ import pytest
 import torch
 
 from deepgait_warp.controller.config import ControllerEnvConfig
-from deepgait_warp.controller.env import ControllerEnv, quat_from_euler
-from deepgait_warp.phases import rpy_to_matrix
-from deepgait_warp.sim.sensing import quat_to_rotmat
+from deepgait_warp.controller.env import ControllerEnv
+from deepgait_warp.frames import quat_to_matrix, rpy_to_matrix, rpy_to_quat
 from deepgait_warp.controller.observations import OBS_DIM, RobotState, obs_slices
 from deepgait_warp.robot.anymal_b import ANYMAL_B
 
@@ -44,7 +43,7 @@ class FakeBackend:
     def reset(self, env_ids, base_pos, base_quat_wxyz, joint_pos, base_mass_kg=None):
         self.resets.append(env_ids.tolist())
         self.base_pos[env_ids] = base_pos
-        self.rot[env_ids] = quat_to_rotmat(base_quat_wxyz)
+        self.rot[env_ids] = quat_to_matrix(base_quat_wxyz)
         self.q[env_ids] = joint_pos
         self.collision[env_ids] = False
 
@@ -56,8 +55,8 @@ def make_env(n: int = 4, **kw) -> tuple[ControllerEnv, FakeBackend]:
 
 
 def test_quaternion_helpers_agree():
-    q = quat_from_euler(torch.tensor([0.1]), torch.tensor([-0.2]), torch.tensor([0.7]))
-    r = quat_to_rotmat(q)[0]
+    q = rpy_to_quat(torch.tensor([[0.1, -0.2, 0.7]]))
+    r = quat_to_matrix(q)[0]
     assert torch.allclose(r, rpy_to_matrix(torch.tensor([[0.1, -0.2, 0.7]]))[0], atol=1e-6)
     assert torch.allclose(r @ r.T, torch.eye(3), atol=1e-6)
     assert r[2, 0].item() == pytest.approx(math.sin(0.2), abs=1e-6)  # -sin(pitch) with pitch -0.2

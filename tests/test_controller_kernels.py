@@ -15,7 +15,7 @@ from deepgait_warp.controller.phase_plan import PhasePlan
 from deepgait_warp.controller.rewards import STEP_TERMS, reward_terms, total_reward
 from deepgait_warp.controller.step_kernels import StepKernels
 from deepgait_warp.controller.terminations import terminations
-from deepgait_warp.sim.sensing import quat_to_rotmat
+from deepgait_warp.frames import quat_to_matrix
 
 N = 96
 
@@ -26,7 +26,7 @@ def _random_state(gen: torch.Generator) -> RobotState:
 
     quat = r(N, 4)
     quat[: N // 3, 0] += 6.0          # a third nearly upright, the rest anywhere (many tilted)
-    rot = quat_to_rotmat(quat).float()
+    rot = quat_to_matrix(quat).float()
     contacts = torch.rand(N, 4, generator=gen) < 0.6
     contacts[:5] = False              # no foot grounded: the height falls back to the lowest foot
     return RobotState(

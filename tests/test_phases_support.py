@@ -6,7 +6,8 @@ import pytest
 import torch
 
 from deepgait_warp.errors import UserInputError
-from deepgait_warp.phases import SupportPhase, matrix_to_rpy, parse_phase_dict, rpy_to_matrix
+from deepgait_warp.frames import matrix_to_rpy, rpy_to_matrix
+from deepgait_warp.phases import SupportPhase, parse_phase_dict
 
 FEET = [[0.34, 0.2, 0.0], [0.34, -0.2, 0.0], [-0.34, 0.2, 0.0], [-0.34, -0.2, 0.0]]
 

@@ -182,10 +182,10 @@ def test_neutral_base_is_balanced_and_reachable(stance):
 
 def _start_feet_local_xy(env: PlannerEnv) -> torch.Tensor:
     """(N,4,2) start feet relative to the base, in the base's heading frame (m)."""
-    from deepgait_warp.planner.state import yaw_rotate
+    from deepgait_warp.frames import rotate_xy_by_yaw
 
     rel = env.phase.feet[..., :2] - env.phase.position[:, None, :2]
-    return yaw_rotate(rel, -env.phase.yaw)
+    return rotate_xy_by_yaw(rel, -env.phase.yaw)
 
 
 @pytest.mark.parametrize("stance", ["default", "hfe"])

@@ -26,12 +26,12 @@ def test_observation_groups_and_shapes():
 @pytest.mark.parametrize("yaw", [0.0, 0.7, -2.0, math.pi - 0.01, 3 * math.pi / 2])
 def test_goal_straight_ahead_reads_straight_ahead(yaw):
     env = PlannerEnv(default_config(num_envs=3, feasibility="static"))
-    from deepgait_warp.planner.state import yaw_rotate
+    from deepgait_warp.frames import rotate_xy_by_yaw
     from deepgait_warp.robot.reach import start_stance_feet_xy
 
     env.phase.euler[:] = torch.tensor([0.0, 0.0, yaw])
     pos = env.phase.position
-    env.phase.feet[..., :2] = pos[:, None, :2] + yaw_rotate(start_stance_feet_xy("default").float().expand(3, 4, 2), env.phase.yaw)
+    env.phase.feet[..., :2] = pos[:, None, :2] + rotate_xy_by_yaw(start_stance_feet_xy("default").float().expand(3, 4, 2), env.phase.yaw)
     env.goal[:] = pos + 2.0 * torch.tensor([math.cos(yaw), math.sin(yaw), 0.0])
     s = env._observe()["state"]
     assert torch.allclose(s[:, 0:3], torch.tensor([0.0, 0.0, -1.0]).expand(3, 3), atol=1e-6)   # gravity in B

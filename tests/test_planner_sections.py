@@ -294,14 +294,14 @@ def test_the_heightmap_crawl_reads_feet_in_the_heightmap_s_yaw_frame():
     """Feet come in the full base frame; the heightmap is yaw-aligned: a tilted base's feet are
     turned back by the roll and pitch the observed gravity gives."""
     from deepgait_warp.planner.baselines import _yaw_frame_from_base
-    from deepgait_warp.planner.state import rotation_from_euler
+    from deepgait_warp.frames import rpy_to_matrix
 
-    rot = rotation_from_euler(torch.tensor([[0.1, -0.07, 0.4]]))
+    rot = rpy_to_matrix(torch.tensor([[0.1, -0.07, 0.4]]))
     foot_world = torch.tensor([[[0.3, 0.2, -0.5]]])
     state = torch.zeros(1, 29)
     state[0, :3] = rot[0].T @ torch.tensor([0.0, 0.0, -1.0])
     foot_base = torch.einsum("nji,nkj->nki", rot, foot_world)
-    yaw_only = rotation_from_euler(torch.tensor([[0.0, 0.0, 0.4]]))
+    yaw_only = rpy_to_matrix(torch.tensor([[0.0, 0.0, 0.4]]))
     expected = torch.einsum("nji,nkj->nki", yaw_only, foot_world)
     torch.testing.assert_close(_yaw_frame_from_base(state, foot_base), expected, atol=1e-6, rtol=0)
 

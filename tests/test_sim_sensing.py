@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 
+from deepgait_warp import frames
 from deepgait_warp.robot.anymal_b import LEG_NAMES
 from deepgait_warp.sim import Sim, SimulationError, pd_torque
 from deepgait_warp.sim import sensing
@@ -83,8 +84,8 @@ def test_frames_and_foot_positions_match_mujoco(flat):
         sim.step_control(sim.spawn_joint_pos)
     R = sim.base_rotmat_w
     assert torch.allclose(R @ R.transpose(1, 2), torch.eye(3, dtype=R.dtype).expand(2, 3, 3), atol=1e-9)
-    assert torch.allclose(sensing.base_to_world(sim.base_lin_vel_b, R), sim.base_lin_vel_w, atol=1e-12)
-    assert torch.allclose(sensing.world_to_base(sim.base_ang_vel_w, R), sim.base_ang_vel_b, atol=1e-12)
+    assert torch.allclose(frames.base_to_world(R, sim.base_lin_vel_b), sim.base_lin_vel_w, atol=1e-12)
+    assert torch.allclose(frames.world_to_base(R, sim.base_ang_vel_w), sim.base_ang_vel_b, atol=1e-12)
     m = sim.backend.models[1]
     d = mujoco.MjData(m)
     d.qpos[:] = sim.backend.qpos[1].numpy()
@@ -114,5 +115,5 @@ def test_mujoco_c_warning_raises(flat):
 
 def test_yaw_quat_rotmat():
     yaw = torch.tensor([0.0, math.pi / 2, -2.0], dtype=torch.float64)
-    R = sensing.quat_to_rotmat(sensing.yaw_to_quat(yaw))
+    R = frames.quat_to_matrix(frames.yaw_to_quat(yaw))
     assert torch.allclose(R[1], torch.tensor([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]], dtype=torch.float64), atol=1e-12)

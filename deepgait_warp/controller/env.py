@@ -39,7 +39,7 @@ from deepgait_warp.controller.rewards import STEP_TERMS, TERMS, term_weights
 from deepgait_warp.controller.step_kernels import StepKernels
 from deepgait_warp.controller.touchdowns import TouchdownTracker
 from deepgait_warp.robot.kinematics import inverse_kinematics
-from deepgait_warp.sim.sensing import quat_to_rotmat
+from deepgait_warp.frames import quat_to_matrix, rotate_xy_by_yaw, rpy_to_quat
 
 try:  # rsl-rl's abstract base; the env works without it too
     from rsl_rl.env import VecEnv
@@ -51,15 +51,6 @@ except ImportError:  # pragma: no cover
 METRICS = ("contact_rises", "rises_on_target", "rise_error_sum", "agree_sum", "agree_count",
            "swing_open_sum", "swing_count", "falls", "episodes", "sim_time_s", "stance_err_sum",
            "stance_err_count")
-
-
-def quat_from_euler(roll: torch.Tensor, pitch: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
-    """(M, 4) w x y z quaternions of R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    cr, sr = torch.cos(roll / 2), torch.sin(roll / 2)
-    cp, sp = torch.cos(pitch / 2), torch.sin(pitch / 2)
-    cy, sy = torch.cos(yaw / 2), torch.sin(yaw / 2)
-    return torch.stack([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-                        cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy], dim=1)
 
 
 def make_backend(cfg: ControllerEnvConfig, seed: int = 0):
@@ -199,28 +190,25 @@ class ControllerEnv(VecEnv):
         # Library robots spawn where their planner episode started.
         lib_rows, lib_plan, xy, yaw = self._library_plans(m, xy, yaw)
         roll, pitch = uni(rc.roll_pitch_range_rad, m), uni(rc.roll_pitch_range_rad, m)
-        quat = quat_from_euler(roll, pitch, yaw)
+        quat = rpy_to_quat(torch.stack([roll, pitch, yaw], dim=-1))
         noise = uni(rc.joint_noise_rad, m, 12)
         # Stance feet in the base frame: the default stance, or for library robots their plan's
         # first footholds (the planner's stance, ~10 cm narrower and shorter) at the default
         # stance height, reached by inverse kinematics, so that they start on their first targets.
         fb = self._stance_feet_b.expand(m, 4, 3).clone()
         joints = self.default_joint_pos.expand(m, 12).clone()
-        c, s = torch.cos(yaw).view(m, 1), torch.sin(yaw).view(m, 1)
         if lib_rows is not None and bool(lib_rows.any()):
             d = lib_plan.footholds[:, 0, :, :2] - xy[lib_rows].unsqueeze(1)
-            cl, sl = c[lib_rows], s[lib_rows]
-            fb[lib_rows, :, 0] = cl * d[..., 0] + sl * d[..., 1]
-            fb[lib_rows, :, 1] = -sl * d[..., 0] + cl * d[..., 1]
+            fb[lib_rows, :, :2] = rotate_xy_by_yaw(d, -yaw[lib_rows])
             joints[lib_rows] = inverse_kinematics(fb[lib_rows], self.cfg.reset.shank_length_m or None)[0].float()
         joints = joints + noise
         # Initial footholds: those stance feet under the spawned (yawed) base, on the ground.
-        feet_xy = xy.unsqueeze(1) + torch.stack([c * fb[..., 0] - s * fb[..., 1], s * fb[..., 0] + c * fb[..., 1]], -1)
+        feet_xy = xy.unsqueeze(1) + rotate_xy_by_yaw(fb[..., :2], yaw)
         ground = self._ground(feet_xy)                                          # (M, 4)
         feet = torch.cat([feet_xy, (ground + self.foot_height_m).unsqueeze(-1)], -1)
         # Spawn height: every stance foot of the tilted base above the ground under it by
         # spawn_clearance_m, plus a margin for the joint noise (0.3 m lever).
-        feet_z = torch.einsum("mj,mkj->mk", quat_to_rotmat(quat)[:, 2, :], fb)
+        feet_z = torch.einsum("mj,mkj->mk", quat_to_matrix(quat)[:, 2, :], fb)
         z = ((ground - feet_z).max(1).values + self.foot_height_m + rc.spawn_clearance_m
              + 0.3 * math.sin(rc.joint_noise_rad))
         self.backend.reset(env_ids, torch.cat([xy, z.unsqueeze(1)], 1), quat, joints)

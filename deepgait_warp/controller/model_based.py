@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import torch
 
 from deepgait_warp.config import bounds
-from deepgait_warp.phases import rpy_to_matrix
+from deepgait_warp.frames import rpy_to_matrix
 from deepgait_warp.robot.kinematics import inverse_kinematics
 
 

@@ -15,6 +15,7 @@ import torch
 
 from deepgait_warp.columns import column_slices
 from deepgait_warp.controller.config import ObsScaleConfig
+from deepgait_warp.frames import world_to_base
 
 OBS_LAYOUT: tuple[tuple[str, int], ...] = (
     ("foothold_error_b", 12),   # target - foot, base frame, LF RF LH RH x y z (m, x scale)
@@ -94,13 +95,6 @@ class PackedRobotState:
             value = (value > 0.5).squeeze(1) if name == "base_collision" else value > 0.5
         self.__dict__[name] = value
         return value
-
-
-def world_to_base(rot_w: torch.Tensor, vec_w: torch.Tensor) -> torch.Tensor:
-    """Vectors (N, K, 3) or (N, 3) in world coordinates expressed in the base frame."""
-    if vec_w.dim() == 2:
-        return torch.einsum("nji,nj->ni", rot_w, vec_w)
-    return torch.einsum("nji,nkj->nki", rot_w, vec_w)
 
 
 def foothold_errors_b(state: RobotState, targets_w: torch.Tensor) -> torch.Tensor:

@@ -37,6 +37,7 @@ from typing import Callable, Sequence
 import torch
 
 from deepgait_warp.controller.config import PlanConfig
+from deepgait_warp.frames import rotate_xy_by_yaw
 
 # Swing order of one crawl cycle (LH, LF, RH, RF), the usual lateral-sequence walk.
 CRAWL_ORDER = (2, 0, 3, 1)
@@ -224,10 +225,7 @@ def generate_cyclic_plans(
     head = heading.unsqueeze(1) + c * turn.unsqueeze(1)                                  # (N, C)
     xy = base_xy.unsqueeze(1) + torch.cumsum(step.view(n, 1, 1) * torch.stack([head.cos(), head.sin()], -1), 1)
     yaw = base_yaw.unsqueeze(1) + (c + 1.0) * turn.unsqueeze(1)                          # (N, C)
-    cy, sy = yaw.cos().unsqueeze(-1), yaw.sin().unsqueeze(-1)                           # (N, C, 1)
-    nom = nominal.unsqueeze(1)                                                          # (N, 1, 4, 2)
-    landing_xy = xy.unsqueeze(2) + torch.stack([cy * nom[..., 0] - sy * nom[..., 1],
-                                                 sy * nom[..., 0] + cy * nom[..., 1]], -1)  # (N, C, 4, 2)
+    landing_xy = xy.unsqueeze(2) + rotate_xy_by_yaw(nominal.unsqueeze(1), yaw)          # (N, C, 4, 2)
     landing_xy = landing_xy + uni(-cfg.foothold_bias_m, cfg.foothold_bias_m, n, cycles, 4, 2)
     if height_fn is None:
         ground = torch.zeros(n, cycles, 4, device=dev)

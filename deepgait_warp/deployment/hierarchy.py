@@ -34,12 +34,12 @@ import math
 import torch
 
 from deepgait_warp.controller.config import ControllerEnvConfig
-from deepgait_warp.controller.env import ControllerEnv, quat_from_euler
+from deepgait_warp.controller.env import ControllerEnv
 from deepgait_warp.controller.phase_plan import PhasePlan
 from deepgait_warp.controller.sim_backend import SimBackend
 from deepgait_warp.deployment.config import DeploymentConfig
 from deepgait_warp.deployment.outcomes import FELL, INFEASIBLE, REACHED, RUNNING, TIME_OUT
-from deepgait_warp.phases import matrix_to_rpy
+from deepgait_warp.frames import matrix_to_rpy, rotate_xy_by_yaw, yaw_to_quat
 from deepgait_warp.planner.actions import decode_actions, neutral_base
 from deepgait_warp.planner.config import PlannerEnvConfig
 from deepgait_warp.planner.observations import build_observations, state_vector
@@ -123,15 +123,13 @@ class Hierarchy:
         feet = start.feet.to(dev).float().clone()
         feet[..., 2] += self.foot_radius_m                            # foot-sphere centres
         yaw = start.yaw.to(dev).float()
-        zero = torch.zeros(n, device=dev)
-        quat = quat_from_euler(zero, zero, yaw)
+        quat = yaw_to_quat(yaw)
         base_z = start.position[:, 2].to(dev).float()
         clearance = cfg.spawn_clearance_m
         base = torch.cat([start.position[:, :2].to(dev).float(), (base_z + clearance).unsqueeze(1)], 1)
-        c, s = yaw.cos().view(n, 1), yaw.sin().view(n, 1)
         rel = feet - base.unsqueeze(1)
         rel[..., 2] += clearance                                       # the feet hang above their footholds
-        feet_b = torch.stack([c * rel[..., 0] + s * rel[..., 1], -s * rel[..., 0] + c * rel[..., 1], rel[..., 2]], -1)
+        feet_b = torch.cat([rotate_xy_by_yaw(rel[..., :2], -yaw), rel[..., 2:]], -1)   # level base: heading = base frame
         joints, _ = inverse_kinematics(feet_b, env.cfg.reset.shank_length_m or None)
         env.backend.reset(ids, base, quat, joints.float())
         env.prev_targets[:] = joints.float()

@@ -24,6 +24,7 @@ import torch
 
 from deepgait_warp.feasibility import bezier, cones
 from deepgait_warp.feasibility.config import FeasibilityConfig
+from deepgait_warp.frames import heading_axes
 from deepgait_warp.phases import SupportPhase
 from deepgait_warp.robot.reach import DEFAULT_REACH
 
@@ -78,13 +79,6 @@ def make_transition(prev: SupportPhase, nxt: SupportPhase, mu: torch.Tensor, cfg
         feet=(feet_old, feet_old, feet_new), contacts=(prev.contacts, common, nxt.contacts),
         yaw=(prev.yaw(), prev.yaw(), nxt.yaw()), mu=mu,
     )
-
-
-def heading_axes(yaw: torch.Tensor) -> torch.Tensor:
-    """(N,3,3) rows: heading-frame x, y and world z, in world coordinates."""
-    c, s = yaw.cos(), yaw.sin()
-    z, o = torch.zeros_like(c), torch.ones_like(c)
-    return torch.stack([torch.stack([c, s, z], -1), torch.stack([-s, c, z], -1), torch.stack([z, z, o], -1)], -2)
 
 
 def stance_box(tr: Transition, stance: int):

@@ -24,6 +24,7 @@ import torch
 
 from deepgait_warp.feasibility.check import check_transitions
 from deepgait_warp.feasibility.config import FeasibilityConfig
+from deepgait_warp.frames import rotate_xy_by_yaw
 from deepgait_warp.phases import SupportPhase
 from deepgait_warp.robot.kinematics import nominal_stance_height_m
 from deepgait_warp.robot.reach import ReachLimits, default_stance_feet_base_m, hfe_positions_base_m
@@ -51,10 +52,9 @@ def random_crawl_steps(num: int, seed: int = 0, stance_xy_m: torch.Tensor | None
     yaw = (rnd(num) * 2 - 1) * math.pi
     base_xy = (rnd(num, 2) * 2 - 1) * 2.0
     cy, sy = yaw.cos(), yaw.sin()
-    rot2 = torch.stack([torch.stack([cy, -sy], -1), torch.stack([sy, cy], -1)], -2)  # (N,2,2)
     nominal = hfe_positions_base_m()[:, :2] if stance_xy_m is None else stance_xy_m  # (4,2)
     feet_local = nominal[None] + (rnd(num, 4, 2) * 2 - 1) * 0.05
-    feet_xy = base_xy[:, None] + torch.einsum("nij,nfj->nfi", rot2, feet_local)
+    feet_xy = base_xy[:, None] + rotate_xy_by_yaw(feet_local, yaw)
     feet = torch.cat([feet_xy, torch.zeros(num, 4, 1, dtype=torch.float64)], -1)
     height = 0.5 + (rnd(num) * 2 - 1) * 0.03
     base0 = torch.cat([base_xy, height[:, None]], -1)
@@ -94,8 +94,6 @@ def random_lift_land_steps(num: int, seed: int = 0) -> tuple[SupportPhase, Suppo
     rnd = lambda *shape: torch.rand(*shape, generator=g, dtype=f64)  # noqa: E731
     sym = lambda *shape: rnd(*shape) * 2 - 1  # noqa: E731
     yaw = sym(num) * math.pi
-    cy, sy = yaw.cos(), yaw.sin()
-    rot2 = torch.stack([torch.stack([cy, -sy], -1), torch.stack([sy, cy], -1)], -2)  # heading -> world
     place_xy = sym(num, 2) * 2.0
     feet_local = default_stance_feet_base_m()[None, :, :2] + sym(num, 4, 2) * 0.03  # (N,4,2)
     centre_local = feet_local.mean(1)
@@ -112,8 +110,7 @@ def random_lift_land_steps(num: int, seed: int = 0) -> tuple[SupportPhase, Suppo
     contacts_next[rows[~landing], swing[~landing]] = False
 
     def world(p_local):  # (N,...,2) heading frame -> world xy
-        return place_xy.view(num, *([1] * (p_local.dim() - 2)), 2) + torch.einsum(
-            "nij,n...j->n...i", rot2, p_local)
+        return place_xy.view(num, *([1] * (p_local.dim() - 2)), 2) + rotate_xy_by_yaw(p_local, yaw)
 
     def feet3(p_local):
         return torch.cat([world(p_local), torch.zeros(*p_local.shape[:-1], 1, dtype=f64)], -1)

@@ -49,6 +49,7 @@ import numpy as np
 import torch
 
 from deepgait_warp.feasibility.config import FeasibilityConfig
+from deepgait_warp.frames import heading_axes, wrap_angle
 from deepgait_warp.phases import SupportPhase
 from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE, SOLVER_FAILED
 
@@ -128,14 +129,10 @@ def pose_problems(prev: SupportPhase, nxt: SupportPhase, mu) -> dict[str, np.nda
     if not bool(lift_or_land.all()):
         raise ValueError("the reference cross-check poses lifts and landings only (no 3->3 swaps)")
     yaw0, yaw1 = prev.yaw(), nxt.yaw()
-    dyaw = torch.atan2(torch.sin(yaw1 - yaw0), torch.cos(yaw1 - yaw0))
+    dyaw = wrap_angle(yaw1 - yaw0)
     if bool((dyaw.abs() > HEADING_TOL_RAD).any()):
         raise ValueError("the reference cross-check needs both phases at one heading (its cone tangents are fixed)")
-    c, s = torch.cos(yaw0), torch.sin(yaw0)
-    # rows of R_z(yaw)^T: world -> heading frame
-    rot_t = torch.stack([torch.stack([c, s, torch.zeros_like(c)], -1),
-                         torch.stack([-s, c, torch.zeros_like(c)], -1),
-                         torch.stack([torch.zeros_like(c), torch.zeros_like(c), torch.ones_like(c)], -1)], -2)
+    rot_t = heading_axes(yaw0)  # world -> heading frame
     origin = prev.base_position  # our CoM is the base origin (zero com_offset_base_m)
 
     def to_local(p):  # (N,...,3) world points -> heading frame, relative to c0

@@ -30,7 +30,8 @@ from typing import Callable
 import torch
 
 from deepgait_warp.planner.config import ActionConfig
-from deepgait_warp.planner.state import PhaseBatch, wrap_angle, yaw_rotate
+from deepgait_warp.frames import rotate_xy_by_yaw, wrap_angle
+from deepgait_warp.planner.state import PhaseBatch
 from deepgait_warp.planner.support import inside_support, reach_box
 
 # Rows: 4 feet, swing LF, swing RF, swing LH, swing RH, (trot: swing LF+RH, swing RF+LH).
@@ -122,15 +123,15 @@ def decode_actions(
     new_yaw = wrap_angle(current.yaw + dyaw)
 
     # Footholds of touching-down feet: last position + step (new yaw frame), z from the raster.
-    target_xy = current.feet[..., :2] + yaw_rotate(step, new_yaw)
+    target_xy = current.feet[..., :2] + rotate_xy_by_yaw(step, new_yaw)
     target_z = height_at(target_xy.reshape(-1, 2)).view(n, 4)
     target = torch.cat([target_xy, target_z.unsqueeze(-1)], -1)
     feet = torch.where(landing.unsqueeze(-1), target, current.feet)
 
     base_xy, base_z = neutral_base(feet, contacts, new_yaw)
-    new_xy = base_xy + yaw_rotate(offset, new_yaw)
+    new_xy = base_xy + rotate_xy_by_yaw(offset, new_yaw)
     position = torch.cat([new_xy, (base_z + height).unsqueeze(-1)], -1)
-    velocity = torch.cat([yaw_rotate(vel_local, new_yaw), vel_z.unsqueeze(-1)], -1)
+    velocity = torch.cat([rotate_xy_by_yaw(vel_local, new_yaw), vel_z.unsqueeze(-1)], -1)
 
     proposal = PhaseBatch(
         euler=torch.stack([roll, pitch, new_yaw], -1),
@@ -156,7 +157,7 @@ def neutral_base(feet: torch.Tensor, contacts: torch.Tensor, yaw: torch.Tensor) 
     centroid = (feet * w.unsqueeze(-1)).sum(1) / w.sum(1, keepdim=True)
     lower, upper = reach_box(feet, mask, yaw)
     centre_local = torch.where(lower <= upper, 0.5 * (lower + upper), torch.zeros_like(lower))
-    centre_xy = yaw_rotate(centre_local[:, :2], yaw)
+    centre_xy = rotate_xy_by_yaw(centre_local[:, :2], yaw)
     ok_box = (lower[:, :2] <= upper[:, :2]).all(1)
     base_xy = centroid[:, :2]
     for lam in (0.25, 0.5, 0.75, 1.0):

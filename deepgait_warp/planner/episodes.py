@@ -21,7 +21,8 @@ import numpy as np
 import torch
 
 from deepgait_warp.planner.config import ActionConfig, EpisodeConfig
-from deepgait_warp.planner.state import PhaseBatch, rotation_from_euler
+from deepgait_warp.frames import rpy_to_matrix
+from deepgait_warp.planner.state import PhaseBatch
 from deepgait_warp.planner.support import reach_box
 from deepgait_warp.robot.reach import start_stance_feet_xy
 from deepgait_warp.transition_status import FEASIBLE
@@ -135,7 +136,7 @@ class EpisodeSampler:
         b = torch.tensor(cfg.attitude_bounds_rad)
         euler = self._uniform((n, 3), -b, b)
         euler[:, 2] += heading
-        rot = rotation_from_euler(euler)
+        rot = rpy_to_matrix(euler)
         half = cfg.foot_box_m / 2
         h = cfg.nominal_base_height_m
         off = self._uniform((n, 4, 2), -half, half)

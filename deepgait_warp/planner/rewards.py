@@ -11,7 +11,8 @@ import math
 import torch
 
 from deepgait_warp.planner.config import RewardConfig
-from deepgait_warp.planner.state import PhaseBatch, wrap_angle
+from deepgait_warp.frames import wrap_angle
+from deepgait_warp.planner.state import PhaseBatch
 from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE, SOLVER_FAILED
 
 RING_POINTS = 8

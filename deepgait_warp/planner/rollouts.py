@@ -26,7 +26,7 @@ from deepgait_warp.errors import UserInputError
 from deepgait_warp.io_utils import atomic_path
 from deepgait_warp.plan_file import VERSION as PLAN_FILE_VERSION
 from deepgait_warp.planner.config import PlannerEnvConfig
-from deepgait_warp.planner.state import wrap_angle
+from deepgait_warp.frames import wrap_angle
 from deepgait_warp.transition_status import FEASIBLE
 
 DEFAULT_MIN_PHASES = 5

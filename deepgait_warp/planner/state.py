@@ -1,9 +1,15 @@
-"""The planner's batched support-phase state and its small geometry helpers (torch, no simulator).
+"""The planner's batched support-phase state (torch, no simulator).
 
 A phase Φ = (R_B, r_B, v_B, r_F, c_F, t_E, t_S) (paper Eq. 1) is held here with the attitude as
-Z-Y-X Euler angles (roll, pitch, yaw) so that the planner can reason about yaw directly;
-``to_support_phase`` converts to the project's ``deepgait_warp.phases.SupportPhase``.
-Feet are ordered LF, RF, LH, RH. All positions are world-frame metres.
+Z-Y-X Euler angles (roll, pitch, yaw); ``to_support_phase`` converts to the project's exchange
+type ``deepgait_warp.phases.SupportPhase``. Feet are ordered LF, RF, LH, RH; world-frame metres.
+
+Why two phase types: the planner's MDP works in Euler angles (its actions are a change of yaw
+and bounded roll/pitch, its observations and rewards read yaw) and edits phases in place
+(``assign``), once per step for thousands of environments; ``SupportPhase`` is what the LP,
+the plan files and the controller exchange, with the rotation matrix they all consume and a
+strict JSON form. Converting at the one boundary (``to_support_phase``) keeps each side in
+the form it computes with.
 """
 
 from __future__ import annotations
@@ -12,25 +18,7 @@ from dataclasses import dataclass, fields
 
 import torch
 
-from deepgait_warp.phases import rpy_to_matrix
-
-
-def rotation_from_euler(euler: torch.Tensor) -> torch.Tensor:
-    """(N,3) roll, pitch, yaw (rad) -> (N,3,3) R = Rz(yaw) Ry(pitch) Rx(roll) (base -> world)."""
-    return rpy_to_matrix(euler)
-
-
-def yaw_rotate(xy: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
-    """Rotate (N,...,2) vectors by yaw (N,) about z (yaw frame -> world)."""
-    c, s = yaw.cos(), yaw.sin()
-    while c.dim() < xy.dim() - 1:
-        c, s = c.unsqueeze(-1), s.unsqueeze(-1)
-    x, y = xy[..., 0], xy[..., 1]
-    return torch.stack([c * x - s * y, s * x + c * y], -1)
-
-
-def wrap_angle(a: torch.Tensor) -> torch.Tensor:
-    return torch.remainder(a + torch.pi, 2 * torch.pi) - torch.pi
+from deepgait_warp.frames import rpy_to_matrix
 
 
 @dataclass
@@ -55,7 +43,7 @@ class PhaseBatch:
         return self.euler[:, 2]
 
     def rotation(self) -> torch.Tensor:
-        return rotation_from_euler(self.euler)
+        return rpy_to_matrix(self.euler)
 
     def select(self, index) -> "PhaseBatch":
         """The phases picked by a bool mask (N,) or an index tensor (as ``SupportPhase.select``)."""

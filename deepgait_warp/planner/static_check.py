@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import torch
 
-from deepgait_warp.planner.state import PhaseBatch, yaw_rotate
+from deepgait_warp.frames import rotate_xy_by_yaw
+from deepgait_warp.planner.state import PhaseBatch
 from deepgait_warp.planner.support import inside_support
 from deepgait_warp.robot.reach import DEFAULT_REACH, feet_within_reach
 
@@ -31,7 +32,7 @@ MAX_SPEED_M_S = 1.0
 def _reach_ok(phase: PhaseBatch, feet_mask: torch.Tensor) -> torch.Tensor:
     lo, hi = DEFAULT_REACH.com_box_rel_foot()
     rel = phase.position.unsqueeze(1) - phase.feet                     # base - foot, world
-    local = torch.cat([yaw_rotate(rel[..., :2], -phase.yaw), rel[..., 2:]], -1)
+    local = torch.cat([rotate_xy_by_yaw(rel[..., :2], -phase.yaw), rel[..., 2:]], -1)
     inside = ((local >= lo.to(local)) & (local <= hi.to(local))).all(-1)
     ok = (inside | ~feet_mask).all(dim=1)
     return ok & feet_within_reach(phase.rotation(), phase.position, phase.feet, feet_mask)

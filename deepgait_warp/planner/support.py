@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import torch
 
-from deepgait_warp.planner.state import yaw_rotate
+from deepgait_warp.frames import rotate_xy_by_yaw
 from deepgait_warp.robot.reach import DEFAULT_REACH
 
 # Feet in counter-clockwise order seen from above: LF, LH, RH, RF (indices into LF RF LH RH).
@@ -40,7 +40,7 @@ def reach_box(feet: torch.Tensor, mask: torch.Tensor, yaw: torch.Tensor) -> tupl
     """(lower, upper) (N,3) of the base position in the heading frame of ``yaw`` (xy rotated by
     −yaw, z unchanged) allowed by the reach boxes of the masked feet; lower > upper: none."""
     lo, hi = (b.to(feet) for b in _BOX)
-    local = torch.cat([yaw_rotate(feet[..., :2], -yaw), feet[..., 2:]], -1)      # (N,4,3)
+    local = torch.cat([rotate_xy_by_yaw(feet[..., :2], -yaw), feet[..., 2:]], -1)      # (N,4,3)
     inf = torch.tensor(float("inf"), dtype=feet.dtype, device=feet.device)
     act = mask.unsqueeze(-1)
     lower = torch.where(act, local + lo, -inf).amax(1)

@@ -19,6 +19,7 @@ import torch
 from deepgait_warp.config import validate
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.robot.kinematics import default_stance, nominal_stance_height_m
+from deepgait_warp import frames
 from deepgait_warp.sim import sensing
 from deepgait_warp.sim.backends import make_backend
 from deepgait_warp.sim.pd import PDGains
@@ -170,7 +171,7 @@ class Sim:
             quat = quat / quat.norm(dim=-1, keepdim=True)
         else:
             yaw = self.spawn_yaw_rad[it] if base_yaw is None else self._t(base_yaw, (k,))
-            quat = sensing.yaw_to_quat(yaw)
+            quat = frames.yaw_to_quat(yaw)
         q = self.spawn_joint_pos[it] if joint_positions is None else self._t(joint_positions, (k, 12))
         qd = torch.zeros(k, 12, dtype=self.dtype, device=self.device) if joint_velocities is None \
             else self._t(joint_velocities, (k, 12))
@@ -210,7 +211,7 @@ class Sim:
     @property
     def base_rotmat_w(self) -> torch.Tensor:
         """(N, 3, 3) base -> world rotation (computed once per step; clone before modifying)."""
-        return self._cached("R", lambda: sensing.quat_to_rotmat(self.base_quat_w))
+        return self._cached("R", lambda: frames.quat_to_matrix(self.base_quat_w))
 
     @property
     def base_lin_vel_w(self) -> torch.Tensor:
@@ -224,11 +225,11 @@ class Sim:
 
     @property
     def base_lin_vel_b(self) -> torch.Tensor:
-        return self._cached("vb", lambda: sensing.world_to_base(self.base_lin_vel_w, self.base_rotmat_w))
+        return self._cached("vb", lambda: frames.world_to_base(self.base_rotmat_w, self.base_lin_vel_w))
 
     @property
     def base_ang_vel_w(self) -> torch.Tensor:
-        return self._cached("ww", lambda: sensing.base_to_world(self.base_ang_vel_b, self.base_rotmat_w))
+        return self._cached("ww", lambda: frames.base_to_world(self.base_rotmat_w, self.base_ang_vel_b))
 
     @property
     def joint_pos(self) -> torch.Tensor:
