@@ -14,7 +14,7 @@ from deepgait_warp.robot.anymal_b import ANYMAL_B
 FEET_B = torch.tensor([[0.45, 0.25, -0.47], [0.45, -0.25, -0.47], [-0.45, 0.25, -0.47], [-0.45, -0.25, -0.47]])
 
 
-class FakeBackend:
+class FakePhysics:
     """Kinematic stand-in: the base stays where it was reset, feet hang at FEET_B below it;
     tests poke the state tensors directly."""
 
@@ -48,10 +48,10 @@ class FakeBackend:
         self.collision[env_ids] = False
 
 
-def make_env(n: int = 4, **kw) -> tuple[ControllerEnv, FakeBackend]:
+def make_env(n: int = 4, **kw) -> tuple[ControllerEnv, FakePhysics]:
     cfg = ControllerEnvConfig(num_envs=n, episode_length_s=kw.pop("episode_length_s", 1.0), **kw)
-    be = FakeBackend(n)
-    return ControllerEnv(cfg, backend=be, seed=0), be
+    be = FakePhysics(n)
+    return ControllerEnv(cfg, physics=be, seed=0), be
 
 
 def test_quaternion_helpers_agree():

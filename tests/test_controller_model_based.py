@@ -60,13 +60,13 @@ def test_model_based_controller_places_slow_crawl_footholds_at_the_real_torque_l
 def test_residual_policy_moves_the_model_based_targets_in_training_and_in_evaluation():
     from types import SimpleNamespace
 
-    from test_controller_env import FakeBackend
+    from test_controller_env import FakePhysics
 
     from deepgait_warp.controller.model_based import ResidualPolicy, as_env_controller
 
     cfg = ControllerEnvConfig(num_envs=3, episode_length_s=1.0, action_base="model_based", action_scale=0.1)
-    be = FakeBackend(3)
-    env = ControllerEnv(cfg, backend=be, seed=0)
+    be = FakePhysics(3)
+    env = ControllerEnv(cfg, physics=be, seed=0)
     expected = ModelBasedController().for_env(env).joint_targets()
     env.step(torch.zeros(3, 12))
     torch.testing.assert_close(be.targets, expected)            # zero residual: the model-based targets
@@ -76,8 +76,8 @@ def test_residual_policy_moves_the_model_based_targets_in_training_and_in_evalua
 
     # In an environment whose actions move the default stance, the wrapper gives the same targets.
     pure_cfg = ControllerEnvConfig(num_envs=3, episode_length_s=1.0)
-    pure_be = FakeBackend(3)
-    pure = ControllerEnv(pure_cfg, backend=pure_be, seed=0)
+    pure_be = FakePhysics(3)
+    pure = ControllerEnv(pure_cfg, physics=pure_be, seed=0)
     meta = {"env_config": {"controller": {"action_base": "model_based", "action_scale": 0.1, "clip_actions": 4.0}}}
     zero_policy = type("Zero", (), {"meta": meta, "source": "p.pt", "__call__": lambda self, obs: torch.zeros(3, 12)})()
     wrapped = as_env_controller(zero_policy)

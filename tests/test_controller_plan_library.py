@@ -17,9 +17,9 @@ from deepgait_warp.controller.config import ControllerEnvConfig, PlanConfig, Res
 from deepgait_warp.controller.env import ControllerEnv
 from deepgait_warp.controller.plan_library import load_plan_library
 from deepgait_warp.errors import UserInputError
-from test_controller_env import FakeBackend
+from test_controller_env import FakePhysics
 
-FOOT_H = FakeBackend.foot_point_height_m
+FOOT_H = FakePhysics.foot_point_height_m
 
 
 @pytest.fixture(scope="module")
@@ -42,8 +42,8 @@ def make_env(path, share: float, n: int = 6, seed: int = 0, **kw):
     plan = PlanConfig(library_path=str(path) if path else "", library_share=share)
     cfg = ControllerEnvConfig(num_envs=n, episode_length_s=kw.pop("episode_length_s", 1.0), plan=plan,
                               reset=ResetConfig(roll_pitch_range_rad=0.0), **kw)
-    be = FakeBackend(n)
-    return ControllerEnv(cfg, backend=be, seed=seed), be
+    be = FakePhysics(n)
+    return ControllerEnv(cfg, physics=be, seed=seed), be
 
 
 def test_the_written_file_holds_the_schema_both_sides_import(library):

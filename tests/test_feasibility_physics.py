@@ -216,10 +216,10 @@ def test_proxsuite_verdicts_match_highs(mode):
         assert int(status[i]) == (FEASIBLE if res.status == 0 else INFEASIBLE), i
 
 
-def test_backends_agree():
+def test_solver_paths_agree():
     prev, nxt = random_crawl_steps(48, seed=17)
-    box = verdict(prev, nxt, backend="box")
-    batch = verdict(prev, nxt, backend="batchqp")
+    box = verdict(prev, nxt, solver="box")
+    batch = verdict(prev, nxt, solver="batchqp")
     assert box.status.tolist() == batch.status.tolist()
     assert box.counts["solver_failed"] == 0
 

@@ -41,7 +41,7 @@ def run_bench(cfg: ControllerEnvConfig, steps: int = 100, seed: int = 0) -> dict
     phys_t, step_t, resets = [], [], 0
     for _ in range(steps):
         t0 = time.perf_counter()
-        env.backend.step_control(q)
+        env.physics.step_control(q)
         t1 = time.perf_counter()
         _, _, done, _ = env.step(actions)
         t2 = time.perf_counter()
@@ -50,8 +50,8 @@ def run_bench(cfg: ControllerEnvConfig, steps: int = 100, seed: int = 0) -> dict
         resets += int(done.sum())
     physics, step = statistics.median(phys_t), statistics.median(step_t)
     mean_overhead = (sum(step_t) - sum(phys_t)) / sum(phys_t)
-    state = env.backend.read_state()
-    sense = _time(env.backend.read_state, steps)
+    state = env.physics.read_state()
+    sense = _time(env.physics.read_state, steps)
     # The kernel updates these in place: copies, so that the env's own buffers stay as they were.
     counts, sums, track, totals = (env.contact_count.clone(), env.ep_sums.clone(), env.ep_track.clone(),
                                    env._metric_vec.clone())

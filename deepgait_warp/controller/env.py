@@ -4,18 +4,17 @@ Per policy step (100 Hz): actions a (N, 12) -> joint targets
 ``q* = q_base + action_scale * clip(a, +-clip_actions)``, q_base the default stance (the paper's
 policy) or, with ``action_base = "model_based"``, the model-based controller's targets for this
 step (a residual policy, ``model_based.py``), held for 4 PD steps of 2.5 ms
-(400 Hz) by the backend; then the state is read once, and rewards (Eq. 4), terminations
+(400 Hz) by the physics; then the state is read once, and rewards (Eq. 4), terminations
 and the observation (Eq. 3) are computed over all robots in two Warp kernels
 (``step_kernels.py``), the honest foothold metric and the touchdown reward r_td in a third
 (``touchdowns.py``; for the first two the torch functions of ``rewards.py``, ``terminations.py`` and
 ``observations.py`` are their reference, checked against them in the tests). Finished robots are
 reset (pose, joints, a fresh phase plan) without touching the others.
 
-The backend is the physics: anything with ``num_envs``, ``device``,
-``default_joint_pos`` (12,), ``step_control(q* (N,12))``, ``read_state() -> RobotState``
-and ``reset(env_ids, base_pos (M,3), base_quat_wxyz (M,4), joint_pos (M,12),
-base_mass_kg=None)``. ``make_backend`` wraps the project's simulation core
-(``deepgait_warp.sim``) in it (``sim_backend.py``); tests pass small hand-made backends.
+The physics is anything implementing ``physics.ControllerPhysics`` (a typed protocol);
+``make_physics`` builds the default one on the project's simulation core (``physics.SimPhysics``)
+and tests pass small hand-made ones. Where the physics has ``height_at``, ``sample_poses`` or
+``stance_feet_b`` (``SimPhysics`` does), the env uses them for the terrain, spawns and stance.
 
 Observation groups: "actor" and "critic" (the same 67 values, ``observations.OBS_LAYOUT``).
 extras: "time_outs" (N,) bool; "log": per-step means of each reward term and tracking
@@ -33,6 +32,7 @@ import torch
 from tensordict import TensorDict
 
 from deepgait_warp.controller.config import ControllerEnvConfig
+from deepgait_warp.controller.physics import ControllerPhysics
 from deepgait_warp.controller.phase_plan import HeightFn, PhasePlan, generate_cyclic_plans, select_plans
 from deepgait_warp.controller.plan_library import load_plan_library
 from deepgait_warp.controller.rewards import STEP_TERMS, TERMS, term_weights
@@ -53,19 +53,19 @@ METRICS = ("contact_rises", "rises_on_target", "rise_error_sum", "agree_sum", "a
            "stance_err_count")
 
 
-def make_backend(cfg: ControllerEnvConfig, seed: int = 0):
-    """The physics for ``cfg``: the project's simulation core behind the controller's backend interface."""
-    mass, shank = cfg.reset.base_mass_kg or None, cfg.reset.shank_length_m or None
-    from deepgait_warp.controller.sim_backend import SimBackend
+def make_physics(cfg: ControllerEnvConfig, seed: int = 0):
+    """The physics for ``cfg``: ``SimPhysics`` on the project's simulation core."""
+    from deepgait_warp.controller.physics import SimPhysics
 
-    return SimBackend(cfg.terrain, cfg.num_envs, cfg.device, seed=seed, base_mass_kg=mass, shank_length_m=shank,
+    mass, shank = cfg.reset.base_mass_kg or None, cfg.reset.shank_length_m or None
+    return SimPhysics(cfg.terrain, cfg.num_envs, cfg.device, seed=seed, base_mass_kg=mass, shank_length_m=shank,
                       joint_torque_limit_nm=cfg.joint_torque_limit_nm, spawn_region=cfg.spawn_region or None)
 
 
 class ControllerEnv(VecEnv):
     num_actions = 12
 
-    def __init__(self, cfg: ControllerEnvConfig, backend=None, seed: int = 0,
+    def __init__(self, cfg: ControllerEnvConfig, physics: ControllerPhysics | None = None, seed: int = 0,
                  height_fn: HeightFn | None = None,
                  pose_sampler: Callable[[torch.Generator, int], tuple[torch.Tensor, torch.Tensor]] | None = None):
         """``height_fn``: ground height at xy (None: flat at z = 0). ``pose_sampler(gen, M)``:
@@ -74,20 +74,22 @@ class ControllerEnv(VecEnv):
         # Plans from planner rollouts (plan_library.py), read first so that a bad file fails fast.
         self.plan_library = (load_plan_library(cfg.plan.library_path, cfg.terrain, cfg.terrain_seed)
                              if cfg.plan.library_path else None)
-        self.backend = backend if backend is not None else make_backend(cfg, seed)
-        self.num_envs = n = int(self.backend.num_envs)
-        self.device = torch.device(self.backend.device)
+        self.physics = physics if physics is not None else make_physics(cfg, seed)
+        if not isinstance(self.physics, ControllerPhysics):
+            raise TypeError(f"physics: {type(self.physics).__name__} does not implement ControllerPhysics")
+        self.num_envs = n = int(self.physics.num_envs)
+        self.device = torch.device(self.physics.device)
         self.max_episode_length = cfg.max_episode_length
         self.dt = cfg.policy_dt_s
-        # Terrain helpers default to the backend's own (the sim core's terrain), if any.
-        self.height_fn = height_fn if height_fn is not None else getattr(self.backend, "height_at", None)
-        self.pose_sampler = pose_sampler if pose_sampler is not None else getattr(self.backend, "sample_poses", None)
-        self.foot_height_m = float(getattr(self.backend, "foot_point_height_m", 0.0))
+        # Terrain helpers default to the physics' own (the sim core's terrain), if any.
+        self.height_fn = height_fn if height_fn is not None else getattr(self.physics, "height_at", None)
+        self.pose_sampler = pose_sampler if pose_sampler is not None else getattr(self.physics, "sample_poses", None)
+        self.foot_height_m = float(self.physics.foot_point_height_m)
         self.gen = torch.Generator(device=self.device).manual_seed(int(seed))
         dev = self.device
         if self.plan_library is not None:
             self.plan_library = self.plan_library.to(dev)
-        self.default_joint_pos = self.backend.default_joint_pos.to(dev).float()
+        self.default_joint_pos = self.physics.default_joint_pos.to(dev).float()
         self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=dev)
         self.time_s = torch.zeros(n, device=dev)
         self.prev_targets = self.default_joint_pos.expand(n, 12).clone()
@@ -97,13 +99,13 @@ class ControllerEnv(VecEnv):
         # Per episode: touchdowns, touchdowns on target, summed contact agreement.
         self.ep_track = torch.zeros(n, 3, device=dev)
         self._metric_vec = torch.zeros(len(METRICS), dtype=torch.float64, device=dev)
-        # Default-stance feet (4, 3) in the base frame: from the backend if it knows them,
+        # Default-stance feet (4, 3) in the base frame: from the physics if it knows them,
         # else read off its initial state (robot 0 must then start in the default stance).
-        stance = getattr(self.backend, "stance_feet_b", None)
+        stance = getattr(self.physics, "stance_feet_b", None)
         if stance is not None:
             self._stance_feet_b = stance().to(dev).float()
         else:
-            s0 = self.backend.read_state()
+            s0 = self.physics.read_state()
             rel = s0.feet_w - s0.base_pos_w.unsqueeze(1)
             self._stance_feet_b = torch.einsum("nji,nkj->nki", s0.base_rot_w, rel)[0].clone()
         self.touchdowns = TouchdownTracker(
@@ -113,7 +115,7 @@ class ControllerEnv(VecEnv):
             min_flight_s=cfg.metrics.min_flight_s, min_lift_m=cfg.metrics.min_lift_m)
         self.plan: PhasePlan | None = None
         self.reset_idx(torch.arange(n, device=dev))
-        self.state = self.backend.read_state()
+        self.state = self.physics.read_state()
         self.prev_feet = self.state.feet_w.clone()
         self._refresh_targets()
         self._w_td = term_weights(cfg.reward, ("r_td",))[0]
@@ -134,11 +136,11 @@ class ControllerEnv(VecEnv):
         a = actions.to(self.device).float().clamp(-cfg.clip_actions, cfg.clip_actions)
         base = self.default_joint_pos if self.model_based is None else self.model_based.joint_targets()
         q_target = base + cfg.action_scale * a
-        self.backend.step_control(q_target)
+        self.physics.step_control(q_target)
         self.prev_targets = q_target
         self.episode_length_buf += 1
         self.time_s += self.dt
-        state = self.backend.read_state()
+        state = self.physics.read_state()
         # Plan query, rewards, terminations, contact counters and metrics of all robots in one kernel.
         _, reward, flag_cols, _, step_means, query = self.kernels.step(
             state, self.plan, self.prev_feet, self.episode_length_buf, self.time_s,
@@ -156,7 +158,7 @@ class ControllerEnv(VecEnv):
         if done_ids.numel():
             extras["episode"] = self._episode_summary(done_ids, flags)
             self.reset_idx(done_ids)
-            state = self.backend.read_state()
+            state = self.physics.read_state()
             self.state = state
             self._refresh_targets()
         else:
@@ -211,7 +213,7 @@ class ControllerEnv(VecEnv):
         feet_z = torch.einsum("mj,mkj->mk", quat_to_matrix(quat)[:, 2, :], fb)
         z = ((ground - feet_z).max(1).values + self.foot_height_m + rc.spawn_clearance_m
              + 0.3 * math.sin(rc.joint_noise_rad))
-        self.backend.reset(env_ids, torch.cat([xy, z.unsqueeze(1)], 1), quat, joints)
+        self.physics.reset(env_ids, torch.cat([xy, z.unsqueeze(1)], 1), quat, joints)
         if lib_rows is None:
             plan = generate_cyclic_plans(self.cfg.plan, feet, xy, yaw, self.cfg.episode_length_s, g, self.height_fn,
                                          self.foot_height_m)
@@ -238,7 +240,7 @@ class ControllerEnv(VecEnv):
         the same seed gives the same starts whatever happened before (evaluation rounds)."""
         self.gen.manual_seed(int(seed))
         self.reset_idx(torch.arange(self.num_envs, device=self.device))
-        self.state = self.backend.read_state()
+        self.state = self.physics.read_state()
         self.prev_feet = self.state.feet_w.clone()
         self._refresh_targets()
         self.obs = self._observe()

@@ -36,7 +36,7 @@ import torch
 from deepgait_warp.controller.config import ControllerEnvConfig
 from deepgait_warp.controller.env import ControllerEnv
 from deepgait_warp.controller.phase_plan import PhasePlan
-from deepgait_warp.controller.sim_backend import SimBackend
+from deepgait_warp.controller.physics import SimPhysics
 from deepgait_warp.deployment.config import DeploymentConfig
 from deepgait_warp.deployment.outcomes import FELL, INFEASIBLE, REACHED, RUNNING, TIME_OUT
 from deepgait_warp.frames import matrix_to_rpy, rotate_xy_by_yaw, yaw_to_quat
@@ -82,7 +82,7 @@ class Hierarchy:
         base_cfg = controller_cfg or ControllerEnvConfig()
         ccfg = dataclasses.replace(base_cfg, num_envs=n, terrain=planner_cfg.terrain,
                                    terrain_seed=planner_cfg.terrain_seed, episode_length_s=episode_s)
-        backend = SimBackend(view.terrain, n, ccfg.device, seed=seed,
+        physics = SimPhysics(view.terrain, n, ccfg.device, seed=seed,
                              base_mass_kg=ccfg.reset.base_mass_kg or None,
                              shank_length_m=ccfg.reset.shank_length_m or None,
                              joint_torque_limit_nm=ccfg.joint_torque_limit_nm)
@@ -91,9 +91,9 @@ class Hierarchy:
         def at_starts(_gen, m):  # the env's own (re)spawns land on the episodes' starts
             return start_xy[:m], start_yaw[:m]
 
-        self.env = env = ControllerEnv(ccfg, backend=backend, seed=seed, pose_sampler=at_starts)
+        self.env = env = ControllerEnv(ccfg, physics=physics, seed=seed, pose_sampler=at_starts)
         self.device = env.device
-        self.foot_radius_m = float(backend.foot_point_height_m)
+        self.foot_radius_m = float(physics.foot_point_height_m)
         self.act = controller.for_env(env) if hasattr(controller, "for_env") else controller
         self.goal = goal.to(self.device).float()
         self.planned = start.clone()                       # the planner's phase k of every robot
@@ -131,9 +131,9 @@ class Hierarchy:
         rel[..., 2] += clearance                                       # the feet hang above their footholds
         feet_b = torch.cat([rotate_xy_by_yaw(rel[..., :2], -yaw), rel[..., 2:]], -1)   # level base: heading = base frame
         joints, _ = inverse_kinematics(feet_b, env.cfg.reset.shank_length_m or None)
-        env.backend.reset(ids, base, quat, joints.float())
+        env.physics.reset(ids, base, quat, joints.float())
         env.prev_targets[:] = joints.float()
-        env.state = env.backend.read_state()
+        env.state = env.physics.read_state()
         env.prev_feet = env.state.feet_w.clone()
         env.plan.write_from(ids, torch.zeros(n, dtype=torch.long, device=dev), feet,
                             torch.ones(n, 4, dtype=torch.bool, device=dev), torch.full((n,), 1e6, device=dev))

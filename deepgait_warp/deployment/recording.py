@@ -80,7 +80,7 @@ class FrameRecorder:
                  max_seconds: float = 30.0):
         import mujoco
 
-        sim = hierarchy.env.backend.sim
+        sim = hierarchy.env.physics.sim
         if not hasattr(sim.backend, "model_of"):
             raise UserInputError("--record: frames are rendered from the MuJoCo C backend; run on --device cpu")
         self.h, self.sim, self.mujoco = hierarchy, sim, mujoco

@@ -39,7 +39,7 @@ class FeasibilityConfig:
     num_threads: int = field(default=2, metadata=bounds(1, 64))
     # "box": solve_no_gil with native box bounds on a thread pool (faster here);
     # "batchqp": BatchQP + solve_in_parallel, bounds as rows (see solve.py).
-    backend: str = field(default="box", metadata=bounds(choices=("box", "batchqp")))
+    solver: str = field(default="box", metadata=bounds(choices=("box", "batchqp")))
     # A SOLVED answer must reproduce the wrench to this residual (body weights) to count as FEASIBLE.
     verify_tol: float = field(default=1e-4, metadata=bounds(1e-12, 1.0))
     # An INFEASIBLE answer counts as proven when its Farkas margin (solve.farkas_margin) exceeds this.

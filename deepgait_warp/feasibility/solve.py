@@ -19,7 +19,7 @@ not change the feasible set, ``resolve_regularization``): SOLVED (re-verified) b
 FEASIBLE, a proven claim INFEASIBLE; a claim still unproven stays INFEASIBLE (the safe side
 for a planner) and is counted as ``unproven_infeasible``.
 
-Two back-ends (``FeasibilityConfig.backend``), same LP, same verdicts:
+Two solver paths (``FeasibilityConfig.solver``), same LP, same verdicts:
 
 * ``"box"`` (default): ``proxqp.dense.solve_no_gil`` per case with proxsuite's native box
   constraints for the bounds on z, over a pool of ``num_threads`` Python threads (the
@@ -187,7 +187,7 @@ def solve_batch(lp: LPBatch, cfg: FeasibilityConfig):
     A, b, C = lp.A.numpy(), lp.b.numpy(), lp.C.numpy()
     lo, up = lp.l.numpy(), lp.u.numpy()
     zl, zu = lp.z_lower.numpy(), lp.z_upper.numpy()
-    solver = _solve_box if cfg.backend == "box" else _solve_batchqp
+    solver = _solve_box if cfg.solver == "box" else _solve_batchqp
     status, z, y, w = solver(A, b, C, lo, up, zl, zu, cfg)
     every = np.arange(status.shape[0])
     _accept_solved(lp, cfg, status, z, every)

@@ -22,9 +22,7 @@ from deepgait_warp.config import bounds
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.robot.anymal_b import ANYMAL_B, JOINT_NAMES
 from deepgait_warp.robot.model import FOOT_GEOMS, NON_FOOT_GEOMS, make_robot_mjcf, resolve_base_mass, resolve_shank_length
-
-BACKENDS = ("mujoco_c", "mujoco_warp")
-DEFAULT_BACKEND = "mujoco_c"
+from deepgait_warp.sim.backends import BACKENDS, DEFAULT_BACKEND
 
 
 @dataclass

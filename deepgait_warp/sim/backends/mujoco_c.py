@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from mujoco import rollout as mj_rollout
 
-from deepgait_warp.sim.backends.base import Backend, SimulationError
+from deepgait_warp.sim.backends.base import PhysicsBackend, SimulationError
 from deepgait_warp.sim.world import ModelCache, ModelLayout, SimConfig
 
 _FATAL_WARNINGS = (mujoco.mjtWarning.mjWARN_CONTACTFULL, mujoco.mjtWarning.mjWARN_CNSTRFULL,
@@ -41,8 +41,9 @@ def default_threads() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-class MujocoCBackend(Backend):
+class MujocoCBackend(PhysicsBackend):
     name = "mujoco_c"
+    last_core_s = 0.0
 
     def __init__(self, terrain, cfg: SimConfig, num_envs: int):
         self.cfg, self.num_envs = cfg, int(num_envs)

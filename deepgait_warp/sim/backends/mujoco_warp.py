@@ -23,7 +23,7 @@ import numpy as np
 import torch
 import warp as wp
 
-from deepgait_warp.sim.backends.base import Backend, SimulationError
+from deepgait_warp.sim.backends.base import PhysicsBackend, SimulationError
 from deepgait_warp.sim.world import ModelCache, ModelLayout, SimConfig
 
 wp.config.quiet = True  # Warp's per-module load lines would spoil `--json` output on stdout
@@ -46,8 +46,9 @@ def _batched_fields() -> list[str]:
     return out
 
 
-class MujocoWarpBackend(Backend):
+class MujocoWarpBackend(PhysicsBackend):
     name = "mujoco_warp"
+    last_core_s = 0.0
 
     def __init__(self, terrain, cfg: SimConfig, num_envs: int):
         wp.init()

@@ -1,9 +1,14 @@
-"""The controller's physics through the project's simulation core (``deepgait_warp.sim.Sim``).
+"""The controller's physics: the interface ``ControllerEnv`` drives, and its implementation on
+the project's simulation core (``deepgait_warp.sim.Sim``).
 
-Adapts ``Sim`` (float64 properties, world-frame spawn poses on the terrain) to the
-backend interface ``ControllerEnv`` drives (see ``env.py``). Reported foot points are
-the foot-sphere centres, so a resting foot reads ``foot_point_height_m`` = 0.031 m
-(the sphere radius) above the ground.
+``ControllerPhysics`` is the interface (a typed protocol): N robots that take joint targets,
+report their state and can be reset in any subset. ``SimPhysics`` implements it on ``Sim``
+(float64 properties, world-frame spawn poses on the terrain), over whichever physics engine
+(``Sim``'s *backend*: MuJoCo C on the CPU, MuJoCo Warp on CUDA) runs there. The tests drive the
+env with a physics-free fake of the same protocol.
+
+Reported foot points are the foot-sphere centres, so a resting foot reads
+``foot_point_height_m`` = 0.031 m (the sphere radius) above the ground.
 
 "Non-foot body touching the terrain" is read from ``Sim.body_contact`` without the
 shin-tube geoms: the tube belongs to the foot's own body (ADAPTER) and brushes the
@@ -12,20 +17,51 @@ ground when a loaded foot sinks a little into it.
 
 from __future__ import annotations
 
+from typing import Protocol, runtime_checkable
+
 import numpy as np
 import torch
 
-from deepgait_warp.controller.observations import PackedRobotState
+from deepgait_warp.controller.observations import PackedRobotState, RobotState
 from deepgait_warp.robot.anymal_b import ANYMAL_B
 from deepgait_warp.robot.kinematics import forward_kinematics
 from deepgait_warp.robot.model import NON_FOOT_GEOMS
 from deepgait_warp.sim.state_kernel import RobotStateReader
 
 
+@runtime_checkable
+class ControllerPhysics(Protocol):
+    """What ``ControllerEnv`` needs of the physics.
+
+    Attributes: ``num_envs`` (N robots), ``device`` (where the tensors live),
+    ``default_joint_pos`` (12,) rad in the model's joint order, ``foot_point_height_m`` (height
+    of the reported foot point above the ground when a foot rests on it).
+    """
+
+    num_envs: int
+    device: torch.device
+    default_joint_pos: torch.Tensor
+    foot_point_height_m: float
+
+    def step_control(self, joint_targets: torch.Tensor) -> None:
+        """Hold joint position targets (N, 12) rad for one control step (the PD steps inside it)."""
+
+    def read_state(self) -> RobotState:
+        """The robots' state after the last step (``observations.RobotState`` fields)."""
+
+    def reset(self, env_ids: torch.Tensor, base_pos: torch.Tensor, base_quat_wxyz: torch.Tensor,
+              joint_pos: torch.Tensor, base_mass_kg: torch.Tensor | None = None) -> None:
+        """Put robots ``env_ids`` (M,) at base positions (M, 3) m, attitudes (M, 4) wxyz and joint
+        angles (M, 12) rad, at rest; the others are untouched."""
+
+
 POSE_POOL = 4096
 
 
-class SimBackend:
+class SimPhysics(ControllerPhysics):
+    """``ControllerPhysics`` on ``Sim``, plus the terrain helpers the env uses when it has them
+    (``height_at``, ``sample_poses``, ``stance_feet_b``)."""
+
     foot_point_height_m = ANYMAL_B.foot_radius_m
 
     def __init__(self, terrain: str, num_envs: int, device: str = "cpu", seed: int = 0,
@@ -33,9 +69,9 @@ class SimBackend:
                  joint_torque_limit_nm: float | None = None, spawn_region: str | None = None):
         from deepgait_warp.sim import Sim, SimConfig
 
-        backend = "mujoco_c" if device == "cpu" else "mujoco_warp"
+        engine = "mujoco_c" if device == "cpu" else "mujoco_warp"
         config = SimConfig() if joint_torque_limit_nm is None else SimConfig(effort_limit_nm=joint_torque_limit_nm)
-        self.sim = Sim(terrain, num_envs=num_envs, backend=backend, device=device, seed=seed, config=config,
+        self.sim = Sim(terrain, num_envs=num_envs, backend=engine, device=device, seed=seed, config=config,
                        base_mass_kg=base_mass_kg, shank_length_m=shank_length_m)
         self.terrain = self.sim.terrain
         self.num_envs = self.sim.num_envs
