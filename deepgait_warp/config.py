@@ -167,22 +167,6 @@ def dump_toml(data: dict) -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
-def read_toml_table(path: str, table: str, option: str = "--config") -> dict:
-    """The ``[table]`` of a TOML file (the whole document if it has no such table), for a
-    command's ``option``; a missing or malformed file is a one-line ``UserInputError``."""
-    import tomllib
-    from pathlib import Path
-
-    p = Path(path)
-    if not p.is_file():
-        raise UserInputError(f"{option}: {str(p)!r} does not exist; expected a TOML file")
-    try:
-        doc = tomllib.loads(p.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise UserInputError(f"{option}: {str(p)!r} is not valid TOML ({exc})") from None
-    return doc.get(table, doc.get("env", doc))
-
-
 def merge_tables(base: dict, override: dict) -> dict:
     """``base`` with ``override`` merged in, nested tables key by key (a new dict)."""
     out = dict(base)

@@ -35,9 +35,10 @@ def run(num_envs: int, steps: int, terrain: str, seed: int = 7) -> dict:
     from deepgait_warp.deployment.planned_base import PlannedBaseController
     from deepgait_warp.planner.env import PlannerEnv
     from deepgait_warp.planner.evaluate import env_config_for
-    from deepgait_warp.planner.policy import load_planner_policy, shipped_policy_path
+    from deepgait_warp.learning.shipped import shipped_policy_path
+    from deepgait_warp.planner.policy import load_planner_policy
 
-    policy = load_planner_policy(shipped_policy_path(terrain))
+    policy = load_planner_policy(shipped_policy_path("planner", terrain))
     cfg = env_config_for(policy.meta, terrain, num_envs, seed)
     penv = PlannerEnv(cfg)
     hierarchy = Hierarchy(policy, PlannedBaseController(), cfg, penv.view, penv.transition, penv.phase.clone(),

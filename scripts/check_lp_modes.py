@@ -28,7 +28,8 @@ from deepgait_warp.phases import SupportPhase
 from deepgait_warp.planner.actions import decode_actions
 from deepgait_warp.planner.env import PlannerEnv
 from deepgait_warp.planner.evaluate import env_config_for
-from deepgait_warp.planner.policy import load_planner_policy, resolve_policy
+from deepgait_warp.learning.shipped import resolve_policy
+from deepgait_warp.planner.policy import load_planner_policy
 
 
 def _cat(phases: list[SupportPhase]) -> SupportPhase:
@@ -38,7 +39,7 @@ def _cat(phases: list[SupportPhase]) -> SupportPhase:
 
 @torch.no_grad()
 def collect(terrain: str, envs: int, steps: int, noise: float, seed: int) -> tuple[SupportPhase, SupportPhase]:
-    path = resolve_policy(None, terrain)
+    path = resolve_policy(None, "planner", terrain)
     policy = load_planner_policy(path)
     env = PlannerEnv(env_config_for(policy.meta, terrain, envs, seed))
     gen = torch.Generator().manual_seed(seed)

@@ -31,7 +31,8 @@ from deepgait_warp.planner.actions import decode_actions
 from deepgait_warp.planner.baselines import baseline_policies
 from deepgait_warp.planner.env import PlannerEnv
 from deepgait_warp.planner.evaluate import SECTION_EVAL_SEED, env_config_for
-from deepgait_warp.planner.policy import load_planner_policy, resolve_policy
+from deepgait_warp.learning.shipped import resolve_policy
+from deepgait_warp.planner.policy import load_planner_policy
 from deepgait_warp.planner.sections import select_sections
 from deepgait_warp.robot.reach import feet_within_reach
 from deepgait_warp.terrain import load_terrain
@@ -56,7 +57,7 @@ def main() -> int:
         parser.error("--section: one section at a time (its name), not 'all'")
     try:
         with quiet_stdout(True):
-            policy = load_planner_policy(resolve_policy(args.policy, args.terrain))
+            policy = load_planner_policy(resolve_policy(args.policy, "planner", args.terrain))
             cfg = env_config_for(policy.meta, args.terrain, args.envs, args.seed)
             (section,) = select_sections(load_terrain(cfg.terrain, cfg.terrain_seed), args.section)
             env = PlannerEnv(cfg, section=section)

@@ -16,7 +16,7 @@ import dataclasses
 import torch
 
 from deepgait_warp.cli_output import quiet_stdout
-from deepgait_warp.controller.config import ControllerEnvConfig, plan_presets
+from deepgait_warp.controller.config import ControllerEnvConfig, plan_presets, with_torque_limit
 from deepgait_warp.controller.env import ControllerEnv
 from deepgait_warp.controller.evaluate import evaluate
 from deepgait_warp.controller.model_based import ModelBasedConfig, ModelBasedController
@@ -48,8 +48,8 @@ def main() -> None:
     ap.add_argument("--torque-limit-nm", type=float, default=40.0)
     args = ap.parse_args()
     torch.set_num_threads(1)
-    cfg = ControllerEnvConfig(num_envs=args.episodes, terrain=args.terrain, plan=plan_presets()[args.preset],
-                              joint_torque_limit_nm=args.torque_limit_nm)
+    cfg = with_torque_limit(ControllerEnvConfig(num_envs=args.episodes, terrain=args.terrain,
+                                                plan=plan_presets()[args.preset]), args.torque_limit_nm)
     with quiet_stdout(True):
         env = ControllerEnv(cfg, seed=args.seed)
     for text in args.settings:

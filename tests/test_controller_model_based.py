@@ -47,7 +47,8 @@ def test_every_controller_meets_the_same_plans_and_starts():
 
 
 def test_model_based_controller_places_slow_crawl_footholds_at_the_real_torque_limit():
-    cfg = ControllerEnvConfig(num_envs=12, plan=plan_presets()["slow_crawl"], joint_torque_limit_nm=40.0)
+    cfg = ControllerEnvConfig(num_envs=12, plan=plan_presets()["slow_crawl"])
+    assert cfg.joint_torque_limit_nm == 40.0
     out = evaluate(ModelBasedController(), cfg, 12, seed=21)
     assert out["planned_touchdowns"] >= 80
     assert out["footholds_within_5cm"] >= 0.9 and out["falls"] == 0

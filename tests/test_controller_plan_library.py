@@ -26,11 +26,12 @@ FOOT_H = FakePhysics.foot_point_height_m
 def library(tmp_path_factory):
     """4 episodes of the shipped flat-world planner (a few seconds)."""
     from deepgait_warp.planner.evaluate import env_config_for
-    from deepgait_warp.planner.policy import load_planner_policy, resolve_policy
+    from deepgait_warp.learning.shipped import resolve_policy
+    from deepgait_warp.planner.policy import load_planner_policy
     from deepgait_warp.planner.rollouts import export_plan_library
 
     torch.set_num_threads(1)
-    path = resolve_policy(None, "flat_world")
+    path = resolve_policy(None, "planner", "flat_world")
     policy = load_planner_policy(path)
     out = tmp_path_factory.mktemp("plans") / "flat.npz"
     summary = export_plan_library(policy, env_config_for(policy.meta, "flat_world", 4, 0), out, policy_path=path)
@@ -253,7 +254,7 @@ def test_train_with_plans_writes_them_into_the_run_config(tmp_path, library):
     run = tmp_path / "run"
     assert main(["train", "controller", "--iterations", "1", "--num-envs", "4", "--steps-per-env", "4",
                  "--run-dir", str(run), "--plans", str(library), "--config", str(_short(tmp_path))]) == 0
-    saved = tomllib.loads((run / "config.toml").read_text())["env"]["controller"]["plan"]
+    saved = tomllib.loads((run / "config.toml").read_text())["controller"]["plan"]
     assert saved["library_path"] == str(library.resolve()) and saved["library_share"] == 0.5
 
 
@@ -266,10 +267,11 @@ def _short(tmp_path):
 def test_rollout_is_batched_and_deterministic():
     """Two rollouts with the same seed give the same phases; every slot after the end repeats the last."""
     from deepgait_warp.planner.evaluate import env_config_for
-    from deepgait_warp.planner.policy import load_planner_policy, resolve_policy
+    from deepgait_warp.learning.shipped import resolve_policy
+    from deepgait_warp.planner.policy import load_planner_policy
     from deepgait_warp.planner.rollouts import rollout_phases
 
-    policy = load_planner_policy(resolve_policy(None, "flat_world"))
+    policy = load_planner_policy(resolve_policy(None, "planner", "flat_world"))
     cfg = dataclasses.replace(env_config_for(policy.meta, "flat_world", 3, 5), feasibility="static")
     a, b = rollout_phases(policy, cfg), rollout_phases(policy, cfg)
     assert all(torch.equal(a[k], b[k]) for k in a)

@@ -55,9 +55,10 @@ def _hierarchy(n=2, goal_at_start=False, transition=None, max_phases=8, seed=3):
     from deepgait_warp.deployment.planned_base import PlannedBaseController
     from deepgait_warp.planner.env import PlannerEnv
     from deepgait_warp.planner.evaluate import env_config_for
-    from deepgait_warp.planner.policy import load_planner_policy, shipped_policy_path
+    from deepgait_warp.learning.shipped import shipped_policy_path
+    from deepgait_warp.planner.policy import load_planner_policy
 
-    policy = load_planner_policy(shipped_policy_path("flat_world"))
+    policy = load_planner_policy(shipped_policy_path("planner", "flat_world"))
     cfg = env_config_for(policy.meta, "flat_world", n, seed)
     penv = PlannerEnv(cfg)
     start, goal = penv.phase.clone(), penv.goal.clone()
@@ -138,9 +139,9 @@ def test_run_rejects_bad_input_in_one_line(argv, message, capsys):
 
 
 def test_run_refuses_a_controller_policy_that_is_a_planner(capsys):
-    from deepgait_warp.planner.policy import shipped_policy_path
+    from deepgait_warp.learning.shipped import shipped_policy_path
 
-    argv = ["run", "--controller", "policy", "--controller-policy", str(shipped_policy_path("flat_world"))]
+    argv = ["run", "--controller", "policy", "--controller-policy", str(shipped_policy_path("planner", "flat_world"))]
     assert main(argv) == 2
     assert "planner" in capsys.readouterr().err
 

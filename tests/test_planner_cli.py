@@ -94,9 +94,9 @@ def test_train_resume_eval_plot_roundtrip(tmp_path, capsys):
 def test_a_shipped_policy_seeds_a_new_run(tmp_path, capsys):
     """--init-from a shipped (actor-only) planner: the run starts from its actor weights and
     iteration count, with a fresh critic and optimiser, and trains on."""
-    from deepgait_warp.planner.policy import resolve_policy
+    from deepgait_warp.learning.shipped import resolve_policy
 
-    shipped = resolve_policy(None, "flat_world")
+    shipped = resolve_policy(None, "planner", "flat_world")
     state = torch.load(shipped, weights_only=False)
     assert "critic_state_dict" not in state and "optimizer_state_dict" not in state
     done = int(state["iteration"])

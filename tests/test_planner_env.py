@@ -205,10 +205,11 @@ def test_starts_stand_around_the_configured_stance(stance):
 
 def test_a_policy_is_evaluated_from_the_start_stance_it_was_trained_on():
     from deepgait_warp.planner.evaluate import env_config_for
-    from deepgait_warp.planner.policy import load_planner_policy, resolve_policy
+    from deepgait_warp.learning.shipped import resolve_policy
+    from deepgait_warp.planner.policy import load_planner_policy
 
     for terrain in ("flat_world", "temple_ascent"):
-        meta = load_planner_policy(resolve_policy(None, terrain)).meta
+        meta = load_planner_policy(resolve_policy(None, "planner", terrain)).meta
         assert meta["env_config"]["episode"]["start_stance"] == "hfe"
         # on another terrain too, whatever that terrain's default config says
         meta["env_config"]["episode"]["start_stance"] = "default"

@@ -6,7 +6,8 @@ import torch
 
 from deepgait_warp.planner.config import default_config
 from deepgait_warp.planner.env import PlannerEnv
-from deepgait_warp.planner.policy import POLICY_DIR, planner_train_cfg
+from deepgait_warp.learning.shipped import POLICY_DIR
+from deepgait_warp.planner.policy import planner_train_cfg
 
 
 def _actor(env):

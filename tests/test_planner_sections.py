@@ -141,9 +141,10 @@ SECTION_ESR_FLOORS = {
 @pytest.mark.parametrize("terrain", sorted(SECTION_ESR_FLOORS))
 def test_shipped_planners_cross_their_sections(terrain):
     from deepgait_warp.planner.evaluate import evaluate_sections
-    from deepgait_warp.planner.policy import load_planner_policy, resolve_policy
+    from deepgait_warp.learning.shipped import resolve_policy
+    from deepgait_warp.planner.policy import load_planner_policy
 
-    policy = load_planner_policy(resolve_policy(None, terrain))
+    policy = load_planner_policy(resolve_policy(None, "planner", terrain))
     esr = {}
     for section in SECTION_ESR_FLOORS[terrain]:
         result = evaluate_sections(policy, policy.meta, terrain, section, 100, SECTION_EVAL_SEED, baselines=True)
@@ -159,9 +160,10 @@ def test_the_shipped_random_stairs_planner_crosses_steps_on_a_layout_it_never_sa
     """Held-out terrain: layout 3 (the policy trained on layout 0). Measured 98.0-99.7 % per step
     type at 300 episodes (docs/results.md); the floor sits under it."""
     from deepgait_warp.planner.evaluate import evaluate_sections
-    from deepgait_warp.planner.policy import load_planner_policy, resolve_policy
+    from deepgait_warp.learning.shipped import resolve_policy
+    from deepgait_warp.planner.policy import load_planner_policy
 
-    policy = load_planner_policy(resolve_policy(None, "random_stairs"))
+    policy = load_planner_policy(resolve_policy(None, "planner", "random_stairs"))
     assert policy.meta["env_config"]["terrain_seed"] == 0
     result = evaluate_sections(policy, policy.meta, "random_stairs", "all", 100, SECTION_EVAL_SEED,
                                baselines=False, terrain_seed=3)
@@ -259,14 +261,13 @@ def test_the_heightmap_crawl_steps_short_of_a_gap_onto_flat_ground():
 def test_terrain_variants_load_as_variants_of_a_registered_terrain():
     from pathlib import Path
 
-    from deepgait_warp.planner.config import TERRAIN_DEFAULTS
-    from deepgait_warp.terrain.scenario import SCENARIO_DIR, load_scenario
+    from deepgait_warp.terrain.scenario import SCENARIO_DIR, load_scenario, scenario_names
 
     files = sorted((SCENARIO_DIR / "variants").glob("*.toml"))
     assert len(files) >= 6
     for path in files:
         scenario = load_scenario(str(path))
-        assert scenario.kind in TERRAIN_DEFAULTS, path.name  # a variant of a terrain the planner knows
+        assert scenario.kind in scenario_names(), path.name  # a variant of a registered terrain
         default = load_scenario(scenario.kind)
         assert scenario.config != default.config, path.name  # it changes something
         assert Path(path).stem.startswith(scenario.kind)

@@ -5,14 +5,14 @@ import tomllib
 import pytest
 
 from deepgait_warp import cli
-from deepgait_warp.terrain import load_terrain
+from deepgait_warp.terrain import load_terrain, scenario_names
 
 
 def test_list(capsys):
     assert cli.main(["terrain", "list"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     names = [line.split()[0] for line in lines]
-    assert names == ["flat_world", "random_stairs", "temple_ascent"]
+    assert names == list(scenario_names()) and len(names) >= 3  # the registry, every scenario listed
     assert all(len(line.split()) > 3 for line in lines)  # each has a description
 
 

@@ -10,7 +10,7 @@ from deepgait_warp.errors import UserInputError
 from deepgait_warp.terrain import TERRAIN_KINDS, Terrain, load_terrain, make_terrain
 from deepgait_warp.terrain.boxes import box_bounds, merge_boxes, mesh_from_boxes
 from deepgait_warp.terrain.kinds.random_stairs import RandomStairsConfig
-from deepgait_warp.terrain.scenario import build_terrain, Scenario
+from deepgait_warp.terrain.scenario import build_terrain, scenario_names, Scenario
 
 TOL = 1e-9
 
@@ -36,7 +36,7 @@ def _top_box_at(t, x, y):
 # ---------------------------------------------------------------- common to all kinds
 
 
-@pytest.mark.parametrize("name", ["flat_world", "random_stairs", "temple_ascent"])
+@pytest.mark.parametrize("name", scenario_names())
 def test_terrain_api_and_mesh(name):
     t = load_terrain(name)
     assert isinstance(t, Terrain) and t.name == name and t.kind == name and t.seed == 0

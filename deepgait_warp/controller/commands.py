@@ -33,23 +33,28 @@ def _share(text: str) -> float:
     return value
 
 
-def _common(p, default_envs: int) -> None:
-    p.add_argument("--terrain", default="flat_world", help="terrain scenario name (default flat_world)")
-    p.add_argument("--num-envs", type=int_at_least(1), default=default_envs,
-                   help=f"parallel robots (default {default_envs})")
-    p.add_argument("--device", default="cpu", choices=("cpu", "cuda"), help="simulation/learning device")
-    p.add_argument("--seed", type=int_at_least(0), default=0, help="random seed (default 0)")
-    p.add_argument("--config", default=None, help="a TOML file with a [controller] table overriding env settings")
+def _common(p, default_envs: int, train: bool = False) -> None:
+    p.add_argument("--terrain", default=None, help="terrain scenario name (default flat_world)")
+    p.add_argument("--num-envs", type=int_at_least(1), default=None, help=f"parallel robots (default {default_envs})")
+    p.add_argument("--device", default=None, choices=("cpu", "cuda"), help="simulation/learning device (default cpu)")
+    p.add_argument("--seed", type=int_at_least(0), default=None if train else 0, help="random seed (default 0)")
+    p.add_argument("--config", default=None, metavar="FILE.toml",
+                   help="a run config (a controller run's config.toml repeats that run) or a TOML file with some "
+                        "of its tables: [controller] env settings, [sim] physics" + (", [run] seed/iterations, [ppo]"
+                                                                                      if train else "")
+                        + "; flags given override it")
+    p.set_defaults(default_num_envs=default_envs)
 
 
 def register_train(train_subparsers) -> None:
     t = train_subparsers.add_parser("controller", help="train the gait controller with PPO (rsl-rl)")
-    _common(t, 64)
-    t.add_argument("--iterations", type=int_at_least(1), required=True,
-                   help="total PPO iterations of the run (a resumed run continues to this total)")
+    _common(t, 64, train=True)
+    t.add_argument("--iterations", type=int_at_least(1), default=None,
+                   help="total PPO iterations of the run (a resumed run continues to this total); required "
+                        "unless --config gives [run] iterations")
     t.add_argument("--run-dir", required=True, help="run folder (checkpoints, TensorBoard, config.toml, policy.onnx)")
     t.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
-    t.add_argument("--steps-per-env", type=int_at_least(1), default=24,
+    t.add_argument("--steps-per-env", type=int_at_least(1), default=None,
                    help="rollout length per iteration (default 24)")
     add_init_from_argument(t, "controller", "e.g. under changed env settings")
     t.add_argument("--plans", default=None, metavar="FILE.npz",
@@ -106,16 +111,24 @@ def register_bench(bench_subparsers) -> None:
 
 
 # --------------------------------------------------------------------------- helpers
-def env_config(args):
-    """The env config from the defaults, an optional --config file and the flags."""
+def env_config(args, table: dict | None = None):
+    """The env config: the defaults, then ``table`` (the --config file's [controller] table with its
+    [sim] as ``sim``; read here when not given), then the flags given."""
     import dataclasses
 
-    from deepgait_warp.config import from_dict, read_toml_table
-    from deepgait_warp.controller.config import ControllerEnvConfig
+    from deepgait_warp.controller.config import default_config, with_device, with_torque_limit
 
-    data = read_toml_table(args.config, "controller") if args.config is not None else {}
-    cfg = from_dict(ControllerEnvConfig, data, where="controller")
-    cfg = dataclasses.replace(cfg, terrain=args.terrain, num_envs=args.num_envs, device=args.device)
+    if table is None:
+        from deepgait_warp.learning.run_config import read_run_config
+
+        table = read_run_config(args.config, "controller", sim_table=True).env
+    terrain = args.terrain or table.get("terrain", "flat_world")
+    _check_terrain(terrain)
+    num_envs = args.num_envs or table.get("num_envs", args.default_num_envs)
+    tables = {k: v for k, v in table.items() if k != "terrain"}
+    cfg = default_config(terrain, **{**tables, "num_envs": num_envs})
+    if args.device is not None:
+        cfg = with_device(cfg, args.device)
     cfg = _with_plans(cfg, args)
     preset = getattr(args, "plan_preset", None)
     if preset is not None:
@@ -127,7 +140,7 @@ def env_config(args):
     if limit is not None:
         if not 1.0 <= limit <= 1000.0:
             raise UserInputError(f"--torque-limit-nm: {limit!r} is out of range; expected 1 to 1000 N m")
-        cfg = dataclasses.replace(cfg, joint_torque_limit_nm=limit)
+        cfg = with_torque_limit(cfg, limit)
     if getattr(args, "action_base", None) is not None:
         cfg = dataclasses.replace(cfg, action_base=args.action_base)
     scale = getattr(args, "action_scale", None)
@@ -135,7 +148,6 @@ def env_config(args):
         if not 0.01 <= scale <= 5.0:
             raise UserInputError(f"--action-scale: {scale!r} is out of range; expected 0.01 to 5 rad")
         cfg = dataclasses.replace(cfg, action_scale=scale)
-    _check_terrain(cfg.terrain)
     region = getattr(args, "region", None)
     if region is not None:
         cfg = dataclasses.replace(cfg, spawn_region=_check_region(cfg.terrain, region))
@@ -167,13 +179,9 @@ def _with_plans(cfg, args):
 
 
 def _check_terrain(name: str) -> None:
-    try:
-        from deepgait_warp.terrain import list_scenarios
-    except ImportError:
-        if name != "flat_world":
-            raise UserInputError(f"--terrain: {name!r} is unknown; expected flat_world") from None
-        return
-    names = list(list_scenarios())
+    from deepgait_warp.terrain.scenario import scenario_names
+
+    names = scenario_names()
     if name not in names:
         raise UserInputError(f"--terrain: {name!r} is unknown; expected one of {', '.join(names)}")
 
@@ -188,14 +196,6 @@ def _check_region(terrain: str, region: str) -> str:
     return region
 
 
-def train_config(steps_per_env: int) -> dict:
-    from deepgait_warp.learning import ppo_config
-
-    return ppo_config(obs_groups={"actor": ["actor"], "critic": ["critic"]}, actor_hidden_dims=(128, 128),
-                      critic_hidden_dims=(128, 128), activation="tanh", init_std=0.25,
-                      num_steps_per_env=steps_per_env, save_interval=25, learning_rate=5e-4)
-
-
 # --------------------------------------------------------------------------- commands
 def _cpu_threads(cfg) -> None:
     """Small-tensor torch work gains nothing from threads; leave the cores to the physics."""
@@ -206,34 +206,20 @@ def _cpu_threads(cfg) -> None:
 
 
 def cmd_train(args) -> int:
-    from deepgait_warp.config import to_dict
-    from deepgait_warp.controller.env import ControllerEnv
-    from deepgait_warp.learning import train_policy
-    from deepgait_warp.learning.init_from import resume_or_init_from
+    from deepgait_warp.learning.train_command import train_from_args
 
-    cfg = env_config(args)
-    _cpu_threads(cfg)
-    resolved = {"controller": to_dict(cfg), "steps_per_env": args.steps_per_env}
-    run_dir = Path(args.run_dir)
-    if run_dir.exists() and not run_dir.is_dir():
-        raise UserInputError(f"--run-dir: {str(run_dir)!r} is a file; expected a folder")
-    resume = resume_or_init_from(args, str(run_dir), resolved, kind="controller")
-    env = ControllerEnv(cfg, seed=args.seed)
-    train_policy(env, train_config(args.steps_per_env), run_dir, args.iterations, resume=resume,
-                 seed=args.seed, kind="controller", resolved_config=resolved)
-    return 0
+    def build_config(table: dict, seed: int):
+        cfg = env_config(args, table)
+        _cpu_threads(cfg)
+        return cfg
+
+    return train_from_args("controller", args, build_config)
 
 
 def _load(path: str | None):
-    from deepgait_warp.controller.evaluate import SHIPPED_POLICY, check_policy_layout
-    from deepgait_warp.learning import load_policy
+    from deepgait_warp.controller.evaluate import load_controller_policy
 
-    p = Path(path) if path is not None else SHIPPED_POLICY
-    if path is None and not p.is_file():
-        raise UserInputError(f"--policy: the shipped policy {str(p)!r} is missing; pass --policy FILE")
-    policy = load_policy(p)
-    check_policy_layout(policy)
-    return policy
+    return load_controller_policy(path)
 
 
 # The figures `deepgait eval controller` prints per row (JSON carries every metric).

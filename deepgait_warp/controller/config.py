@@ -14,14 +14,23 @@ Sections:
 - ``ResetConfig``: initial-state randomisation (``env.py``).
 - ``ObsScaleConfig``: fixed scales applied to observation terms (``observations.py``).
 - ``MetricsConfig``: how planned touchdowns are matched to real ones (``touchdowns.py``).
+- ``sim``: the physics, ``deepgait_warp.sim.SimConfig`` (engine, device, PD, steps, torque limit).
+
+``default_config(terrain, **tables)`` builds the config from the defaults and override tables,
+as the planner's does; ``with_device`` and ``with_torque_limit`` change the physics' device or
+drive limit.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from deepgait_warp.config import bounds
 from deepgait_warp.errors import UserInputError
+from deepgait_warp.sim.world import SimConfig
+
+CONTROLLER_TORQUE_LIMIT_NM = 40.0
 
 
 @dataclass
@@ -30,7 +39,7 @@ class PlanConfig:
 
     gait: str = field(default="crawl", metadata=bounds(choices=("crawl", "trot")))
     # Walking direction relative to the initial base yaw, uniform in +-heading_range_rad.
-    heading_range_rad: float = field(default=3.14159, metadata=bounds(0.0, 3.14159))
+    heading_range_rad: float = field(default=math.pi, metadata=bounds(0.0, math.pi))
     # Step length per cycle (how far each foot and the base advance), uniform per plan.
     step_length_min_m: float = field(default=0.0, metadata=bounds(0.0, 0.4))
     step_length_max_m: float = field(default=0.12, metadata=bounds(0.0, 0.4))
@@ -122,14 +131,14 @@ class RewardConfig:
 
 @dataclass
 class TerminationConfig:
-    max_tilt_rad: float = field(default=1.0471976, metadata=bounds(0.1, 3.14159))  # 60 deg
+    max_tilt_rad: float = field(default=math.pi / 3, metadata=bounds(0.1, math.pi))  # 60 deg
 
 
 @dataclass
 class ResetConfig:
     # Spawn height: the lowest foot of the default stance this far above the ground.
     spawn_clearance_m: float = field(default=0.02, metadata=bounds(0.0, 0.5))
-    yaw_range_rad: float = field(default=3.14159, metadata=bounds(0.0, 3.14159))
+    yaw_range_rad: float = field(default=math.pi, metadata=bounds(0.0, math.pi))
     roll_pitch_range_rad: float = field(default=0.1, metadata=bounds(0.0, 0.5))
     joint_noise_rad: float = field(default=0.1, metadata=bounds(0.0, 1.0))
     # Test-time variations (paper Table III); 0 means the nominal figure.
@@ -172,11 +181,7 @@ class ControllerEnvConfig:
     terrain_seed: int = field(default=0, metadata=bounds(0, 2**31 - 1))
     # Robots spawn in this named region of the terrain ("" = anywhere one can stand).
     spawn_region: str = ""
-    device: str = field(default="cpu", metadata=bounds(choices=("cpu", "cuda")))
     episode_length_s: float = field(default=8.0, metadata=bounds(0.1, 600.0))
-    # Torque limit of every joint drive (N m). ANYmal B's drives give about 40 N m
-    # (docs/controller.md); the simulation's own default is 80.
-    joint_torque_limit_nm: float = field(default=40.0, metadata=bounds(1.0, 1000.0))
     # What the actions move: "default_stance" (q* = q_default + action_scale * clip(a), the paper's
     # policy) or "model_based" (q* = the model-based controller's targets + action_scale * clip(a):
     # a residual policy; model_based.py).
@@ -190,12 +195,53 @@ class ControllerEnvConfig:
     reset: ResetConfig = field(default_factory=ResetConfig)
     obs_scale: ObsScaleConfig = field(default_factory=ObsScaleConfig)
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
+    # The physics (table [sim] of a run config): engine, device, PD gains and steps. One policy
+    # step holds its targets for ``sim.decimation`` physics steps of ``sim.physics_dt_s`` (the paper:
+    # 4 x 2.5 ms, a 100 Hz policy over a 400 Hz PD). Every joint drive is limited to
+    # ``sim.effort_limit_nm``: 40 N m here, what ANYmal B's drives give (docs/controller.md).
+    sim: SimConfig = field(default_factory=lambda: SimConfig(effort_limit_nm=CONTROLLER_TORQUE_LIMIT_NM))
 
-    # Fixed by the paper: the policy runs at 100 Hz over a 400 Hz PD loop.
+    def check(self, where: str) -> None:
+        if self.sim.device not in ("cpu", "cuda"):
+            raise UserInputError(f"{where}.sim.device: {self.sim.device!r} is not allowed; expected 'cpu' or 'cuda'")
+
+    @property
+    def device(self) -> str:
+        return self.sim.device
+
+    @property
+    def joint_torque_limit_nm(self) -> float:
+        return self.sim.effort_limit_nm
+
     @property
     def policy_dt_s(self) -> float:
-        return 0.01
+        return self.sim.physics_dt_s * self.sim.decimation
 
     @property
     def max_episode_length(self) -> int:
         return max(1, int(round(self.episode_length_s / self.policy_dt_s)))
+
+
+def default_config(terrain: str = "flat_world", **overrides) -> ControllerEnvConfig:
+    """The default config on ``terrain`` with ``overrides`` (fields or nested tables such as
+    plan={"gait": "trot"}, sim={"decimation": 4}), validated like a TOML table."""
+    from deepgait_warp.config import from_dict, merge_tables, to_dict
+
+    # Merged into the full defaults, so that a partial table (e.g. [sim] kp only) keeps the other
+    # defaults of this config, such as the 40 N m drive limit, not those of the table's class.
+    data = merge_tables(to_dict(ControllerEnvConfig()), {"terrain": terrain})
+    return from_dict(ControllerEnvConfig, merge_tables(data, overrides), where="controller")
+
+
+def with_device(cfg: ControllerEnvConfig, device: str) -> ControllerEnvConfig:
+    """``cfg`` on ``device``; on CUDA the engine is MuJoCo Warp (MuJoCo C runs on the CPU only)."""
+    import dataclasses
+
+    engine = cfg.sim.backend if device == "cpu" else "mujoco_warp"
+    return dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, device=device, backend=engine))
+
+
+def with_torque_limit(cfg: ControllerEnvConfig, limit_nm: float) -> ControllerEnvConfig:
+    import dataclasses
+
+    return dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, effort_limit_nm=float(limit_nm)))

@@ -58,8 +58,8 @@ def make_physics(cfg: ControllerEnvConfig, seed: int = 0):
     from deepgait_warp.controller.physics import SimPhysics
 
     mass, shank = cfg.reset.base_mass_kg or None, cfg.reset.shank_length_m or None
-    return SimPhysics(cfg.terrain, cfg.num_envs, cfg.device, seed=seed, base_mass_kg=mass, shank_length_m=shank,
-                      joint_torque_limit_nm=cfg.joint_torque_limit_nm, spawn_region=cfg.spawn_region or None)
+    return SimPhysics(cfg.terrain, cfg.num_envs, cfg.sim, seed=seed, base_mass_kg=mass, shank_length_m=shank,
+                      spawn_region=cfg.spawn_region or None)
 
 
 class ControllerEnv(VecEnv):

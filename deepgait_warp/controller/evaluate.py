@@ -33,27 +33,38 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from pathlib import Path
 
 import torch
 
 from deepgait_warp.controller.config import ControllerEnvConfig
 from deepgait_warp.controller.observations import OBS_DIM
 from deepgait_warp.errors import UserInputError
+from deepgait_warp.learning.shipped import shipped_policy_path
 
-SHIPPED_POLICY = Path(__file__).resolve().parent.parent / "policies" / "controller_flat_world.pt"
+# The controller ships one policy, trained on Flat-World; it is used on every terrain.
+SHIPPED_POLICY = shipped_policy_path("controller", "flat_world")
 # The controllers `deepgait eval controller --controller` names (besides a policy file).
 CONTROLLERS = ("policy", "zero", "model_based")
 
 
-def check_policy_layout(policy) -> None:
+def check_policy_layout(policy, option: str = "--policy") -> None:
     meta = getattr(policy, "meta", None) or {}
     spec = meta.get("obs_spec", {}).get("actor")
     if spec is not None and list(spec) != [OBS_DIM]:
-        raise UserInputError(f"--policy: {str(policy.source)!r} expects actor observations of shape {spec}; "
+        raise UserInputError(f"{option}: {str(policy.source)!r} expects actor observations of shape {spec}; "
                              f"the controller's are [{OBS_DIM}] (is it a planner policy?)")
     if meta.get("kind") not in (None, "controller"):
-        raise UserInputError(f"--policy: {str(policy.source)!r} is a {meta.get('kind')!r} policy; expected a controller one")
+        raise UserInputError(f"{option}: {str(policy.source)!r} is a {meta.get('kind')!r} policy; expected a controller one")
+
+
+def load_controller_policy(path: str | None, option: str = "--policy"):
+    """The controller policy in ``path`` (.pt or .onnx), or the shipped one; its layout checked."""
+    from deepgait_warp.learning import load_policy
+    from deepgait_warp.learning.shipped import resolve_policy
+
+    policy = load_policy(resolve_policy(path, "controller", "flat_world", option))
+    check_policy_layout(policy, option)
+    return policy
 
 
 def round_seed(seed: int, round_index: int) -> int:

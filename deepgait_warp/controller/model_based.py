@@ -252,7 +252,9 @@ def as_env_controller(policy):
     """``policy`` as a controller for an environment whose actions move the default stance: a
     residual policy (its checkpoint's config says ``action_base = "model_based"``) wrapped in
     ``ResidualPolicy`` with the action scale it was trained with; any other policy unchanged."""
-    env_cfg = ((getattr(policy, "meta", None) or {}).get("env_config") or {}).get("controller") or {}
+    from deepgait_warp.learning.run_config import env_table_of
+
+    env_cfg = env_table_of(getattr(policy, "meta", None), "controller")
     if env_cfg.get("action_base", "default_stance") != "model_based":
         return policy
     return ResidualPolicy(policy, env_cfg["action_scale"], env_cfg["clip_actions"])

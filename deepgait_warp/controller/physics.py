@@ -27,6 +27,7 @@ from deepgait_warp.robot.anymal_b import ANYMAL_B
 from deepgait_warp.robot.kinematics import forward_kinematics
 from deepgait_warp.robot.model import NON_FOOT_GEOMS
 from deepgait_warp.sim.state_kernel import RobotStateReader
+from deepgait_warp.sim.world import SimConfig
 
 
 @runtime_checkable
@@ -64,14 +65,12 @@ class SimPhysics(ControllerPhysics):
 
     foot_point_height_m = ANYMAL_B.foot_radius_m
 
-    def __init__(self, terrain: str, num_envs: int, device: str = "cpu", seed: int = 0,
+    def __init__(self, terrain, num_envs: int, sim_config: SimConfig, seed: int = 0,
                  base_mass_kg: float | None = None, shank_length_m: float | None = None,
-                 joint_torque_limit_nm: float | None = None, spawn_region: str | None = None):
-        from deepgait_warp.sim import Sim, SimConfig
+                 spawn_region: str | None = None):
+        from deepgait_warp.sim import Sim
 
-        engine = "mujoco_c" if device == "cpu" else "mujoco_warp"
-        config = SimConfig() if joint_torque_limit_nm is None else SimConfig(effort_limit_nm=joint_torque_limit_nm)
-        self.sim = Sim(terrain, num_envs=num_envs, backend=engine, device=device, seed=seed, config=config,
+        self.sim = Sim(terrain, num_envs=num_envs, seed=seed, config=sim_config,
                        base_mass_kg=base_mass_kg, shank_length_m=shank_length_m)
         self.terrain = self.sim.terrain
         self.num_envs = self.sim.num_envs

@@ -52,28 +52,23 @@ def register(subparsers) -> None:
 def _controller_policy(path: str | None):
     if path is None:
         return None
-    from deepgait_warp.controller.evaluate import check_policy_layout
-    from deepgait_warp.learning import load_policy
+    from deepgait_warp.controller.evaluate import load_controller_policy
 
-    if not Path(path).is_file():
-        raise UserInputError(f"--controller-policy: {path!r} does not exist; expected a controller .pt checkpoint")
-    policy = load_policy(path)
-    check_policy_layout(policy)
-    return policy
+    return load_controller_policy(path, "--controller-policy")
 
 
 def _controller_config(payload_kg: float, torque_limit_nm: float, shank_scale: float = 1.0):
     import dataclasses
 
     from deepgait_warp.config import validate
-    from deepgait_warp.controller.config import ControllerEnvConfig
+    from deepgait_warp.controller.config import ControllerEnvConfig, with_torque_limit
     from deepgait_warp.robot.anymal_b import ANYMAL_B
 
     if not 0.0 <= payload_kg <= 30.0:
         raise UserInputError(f"--payload-kg: {payload_kg:g} is out of range; expected 0 to 30 kg")
     if not 0.8 <= shank_scale <= 1.2:
         raise UserInputError(f"--shank-scale: {shank_scale:g} is out of range; expected 0.8 to 1.2")
-    cfg = ControllerEnvConfig(joint_torque_limit_nm=torque_limit_nm)
+    cfg = with_torque_limit(ControllerEnvConfig(), torque_limit_nm)
     if payload_kg:
         cfg = dataclasses.replace(cfg, reset=dataclasses.replace(cfg.reset, base_mass_kg=ANYMAL_B.base.mass_kg + payload_kg))
     if shank_scale != 1.0:
@@ -102,7 +97,8 @@ def _writable(path: str | None, suffix: str, flag: str) -> Path | None:
 def cmd_run(args) -> int:
     from deepgait_warp.deployment.evaluate import CONTROLLERS, PLANNERS, evaluate_deployment, format_table
     from deepgait_warp.io_utils import atomic_write_text
-    from deepgait_warp.planner.policy import load_planner_policy, resolve_policy
+    from deepgait_warp.learning.shipped import resolve_policy
+    from deepgait_warp.planner.policy import load_planner_policy
 
     planners = _names(args.planner, PLANNERS, "--planner")
     controllers = _names(args.controller, CONTROLLERS, "--controller")
@@ -124,7 +120,7 @@ def cmd_run(args) -> int:
 
         recorders.append(lambda h: TrajectoryRecorder(h))
     with quiet_stdout(args.json):
-        planner_path = resolve_policy(args.planner_policy, args.terrain)
+        planner_path = resolve_policy(args.planner_policy, "planner", args.terrain)
         planner = load_planner_policy(planner_path)
         controller_policy = _controller_policy(args.controller_policy)
         section = args.section if args.section else args.sections

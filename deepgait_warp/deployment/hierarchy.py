@@ -82,10 +82,9 @@ class Hierarchy:
         base_cfg = controller_cfg or ControllerEnvConfig()
         ccfg = dataclasses.replace(base_cfg, num_envs=n, terrain=planner_cfg.terrain,
                                    terrain_seed=planner_cfg.terrain_seed, episode_length_s=episode_s)
-        physics = SimPhysics(view.terrain, n, ccfg.device, seed=seed,
+        physics = SimPhysics(view.terrain, n, ccfg.sim, seed=seed,
                              base_mass_kg=ccfg.reset.base_mass_kg or None,
-                             shank_length_m=ccfg.reset.shank_length_m or None,
-                             joint_torque_limit_nm=ccfg.joint_torque_limit_nm)
+                             shank_length_m=ccfg.reset.shank_length_m or None)
         start_xy, start_yaw = start.position[:, :2].float(), start.yaw.float()
 
         def at_starts(_gen, m):  # the env's own (re)spawns land on the episodes' starts

@@ -3,7 +3,7 @@
 The new run folder gets a copy of the checkpoint (weights, optimiser state, iteration count)
 whose recorded env config is the *new* run's, so that ``train_policy(..., resume=True)``
 continues from it under the new settings (a resume proper refuses changed settings). A shipped
-policy (trimmed: actor weights only, ``planner/policy.py: trim_checkpoint``) seeds the actor;
+policy (trimmed: actor weights only, ``learning/shipped.py: trim_checkpoint``) seeds the actor;
 the critic and the optimiser then start afresh (``train_policy`` loads what the copy has).
 """
 
@@ -39,11 +39,11 @@ def seed_run_from_checkpoint(checkpoint: str, run_dir: str, resolved: dict, iter
     return path
 
 
-def resume_or_init_from(args, run_dir: str, resolved: dict, kind: str) -> bool:
+def resume_or_init_from(args, run_dir: str, resolved: dict, kind: str, iterations: int) -> bool:
     """Whether ``train_policy`` resumes: ``--resume``, or a run just seeded by ``--init-from``."""
     if args.init_from is None:
         return bool(args.resume)
     if args.resume:
         raise UserInputError("--init-from: cannot be combined with --resume; resume the new run without it")
-    seed_run_from_checkpoint(args.init_from, run_dir, resolved, args.iterations, kind=kind)
+    seed_run_from_checkpoint(args.init_from, run_dir, resolved, iterations, kind=kind)
     return True

@@ -24,6 +24,7 @@ from deepgait_warp.learning.checkpoint import load_checkpoint, obs_spec_of, save
 from deepgait_warp.learning.export import export_actor, write_onnx_meta
 from deepgait_warp.learning.plots import plot_learning_curves
 from deepgait_warp.learning.progress import EpisodeTracker, ProgressPrinter
+from deepgait_warp.learning.run_config import run_config_document
 from deepgait_warp.learning.run_dir import RunDir
 
 
@@ -70,6 +71,7 @@ def train_policy(
     seed: int = 0,
     kind: str,
     resolved_config: dict,
+    config_document: dict | None = None,
     log_every: int = 1,
     printer=print,
 ) -> RunDir:
@@ -77,8 +79,9 @@ def train_policy(
 
     ``iterations`` counts from the start of the run, so a resumed run goes on from
     its last checkpoint to the same total. ``resolved_config`` (plain data, the
-    environment's and the command's settings) is written to DIR/config.toml and must
-    match on resume. Returns the run folder.
+    environment's and the command's settings) is stored in the checkpoints and must match on
+    resume. ``config_document`` is written to DIR/config.toml (``run_config.py``; default: a run
+    config of ``resolved_config`` as the [KIND] table). Returns the run folder.
     """
     from rsl_rl.algorithms import PPO
 
@@ -120,7 +123,9 @@ def train_policy(
         torch.set_rng_state(state["torch_rng_state"])
 
     run.root.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(run.config, dump_toml({"kind": kind, "seed": seed, "env": resolved_config}))
+    if config_document is None:
+        config_document = run_config_document(kind, resolved_config, train_cfg, {"seed": seed, "iterations": iterations})
+    atomic_write_text(run.config, dump_toml(config_document))
     from torch.utils.tensorboard import SummaryWriter
 
     writer = SummaryWriter(log_dir=str(run.tensorboard), flush_secs=10)

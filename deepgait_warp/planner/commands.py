@@ -11,8 +11,9 @@ from pathlib import Path
 from deepgait_warp.cli_output import quiet_stdout
 from deepgait_warp.cli_types import add_init_from_argument, int_at_least
 from deepgait_warp.errors import UserInputError
+from deepgait_warp.terrain.scenario import scenario_names
 
-TERRAINS = ("flat_world", "random_stairs", "temple_ascent")
+TERRAINS = scenario_names()
 
 
 def _terrain(text: str) -> str:
@@ -22,8 +23,9 @@ def _terrain(text: str) -> str:
 
 
 def _add_common(p, policy: bool = True, seed_default: int | None = 0,
-                seed_help: str = "seed of starts and goals (default 0)") -> None:
-    p.add_argument("--terrain", type=_terrain, required=True, help=f"one of {', '.join(TERRAINS)}")
+                seed_help: str = "seed of starts and goals (default 0)", terrain_required: bool = True) -> None:
+    p.add_argument("--terrain", type=_terrain, required=terrain_required, default=None,
+                   help=f"one of {', '.join(TERRAINS)}")
     p.add_argument("--seed", type=int_at_least(0), default=seed_default, help=seed_help)
     if policy:
         p.add_argument("--policy", default=None,
@@ -45,20 +47,23 @@ def register(subparsers) -> None:
 
 def register_train(subparsers) -> None:
     p = subparsers.add_parser("planner", help="train the gait planner with PPO (no physics: the transition LP)")
-    _add_common(p, policy=False)
-    p.add_argument("--num-envs", type=int_at_least(1), default=256)
-    p.add_argument("--iterations", type=int_at_least(1), required=True,
-                   help="total PPO iterations of the run (a resumed run continues to this total)")
+    _add_common(p, policy=False, seed_default=None, seed_help="seed of starts, goals and the policy (default 0)",
+                terrain_required=False)
+    p.add_argument("--num-envs", type=int_at_least(1), default=None, help="environments (default 256)")
+    p.add_argument("--iterations", type=int_at_least(1), default=None,
+                   help="total PPO iterations of the run (a resumed run continues to this total); required "
+                        "unless --config gives [run] iterations")
     p.add_argument("--run-dir", required=True, help="folder for checkpoints, TensorBoard, config.toml, policy.onnx")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
-    p.add_argument("--feasibility", choices=("lp", "static"), default="lp",
+    p.add_argument("--feasibility", choices=("lp", "static"), default=None,
                    help="transition check: the LP (default) or the quasi-static stand-in")
-    p.add_argument("--steps-per-env", type=int_at_least(1), default=16,
+    p.add_argument("--steps-per-env", type=int_at_least(1), default=None,
                    help="phases per environment per PPO iteration (default 16)")
     add_init_from_argument(p, "planner", "e.g. a pre-training with --feasibility static")
     p.add_argument("--config", default=None, metavar="FILE.toml",
-                   help="a TOML file whose [planner] table overrides env settings (docs/planner.md), e.g. "
-                        "[planner.episode] focus_regions / focus_share")
+                   help="a run config (a run's config.toml repeats that run) or a TOML file with some of its "
+                        "tables: [planner] env settings (docs/planner.md), [run] seed/iterations, [ppo]; "
+                        "flags given override it")
     p.set_defaults(func=cmd_train)
 
 
@@ -115,23 +120,20 @@ def register_bench(subparsers) -> None:
 
 # --- implementations ----------------------------------------------------------------------
 def cmd_train(args) -> int:
-    from deepgait_warp.config import merge_tables, read_toml_table, to_dict
-    from deepgait_warp.learning import train_policy
-    from deepgait_warp.learning.init_from import resume_or_init_from
-    from deepgait_warp.planner.config import default_config
-    from deepgait_warp.planner.env import PlannerEnv
-    from deepgait_warp.planner.policy import planner_train_cfg
+    from deepgait_warp.learning.train_command import train_from_args
 
-    overrides = read_toml_table(args.config, "planner") if args.config is not None else {}
-    cfg = default_config(args.terrain, **merge_tables(overrides, {"num_envs": args.num_envs, "seed": args.seed,
-                                                                  "feasibility": args.feasibility}))
-    resolved = to_dict(cfg)
-    resume = resume_or_init_from(args, args.run_dir, resolved, kind="planner")
-    env = PlannerEnv(cfg)
-    train_cfg = planner_train_cfg(num_steps_per_env=args.steps_per_env)
-    train_policy(env, train_cfg, args.run_dir, args.iterations, resume=resume, seed=args.seed,
-                 kind="planner", resolved_config=resolved)
-    return 0
+    def build_config(table: dict, seed: int):
+        from deepgait_warp.planner.config import default_config
+
+        terrain = args.terrain or table.get("terrain")
+        if terrain is None:
+            raise UserInputError(f"--terrain: required; one of {', '.join(TERRAINS)} (or a --config whose "
+                                 "[planner] table names terrain)")
+        flags = {"num_envs": args.num_envs, "feasibility": args.feasibility}
+        tables = {k: v for k, v in table.items() if k != "terrain"}
+        return default_config(terrain, **{**tables, "seed": seed, **{k: v for k, v in flags.items() if v is not None}})
+
+    return train_from_args("planner", args, build_config)
 
 
 def _terrain_overrides(args) -> dict:
@@ -148,9 +150,10 @@ def _terrain_overrides(args) -> dict:
 
 def _policy_and_config(args, num_envs: int):
     from deepgait_warp.planner.evaluate import env_config_for
-    from deepgait_warp.planner.policy import load_planner_policy, resolve_policy
+    from deepgait_warp.learning.shipped import resolve_policy
+    from deepgait_warp.planner.policy import load_planner_policy
 
-    path = resolve_policy(args.policy, args.terrain)
+    path = resolve_policy(args.policy, "planner", args.terrain)
     policy = load_planner_policy(path)
     cfg = env_config_for(policy.meta, args.terrain, num_envs, args.seed, feasibility=args.feasibility,
                          **_terrain_overrides(args))
@@ -180,11 +183,12 @@ def cmd_eval(args) -> int:
 
 def _cmd_eval_sections(args, section: str) -> int:
     from deepgait_warp.planner.evaluate import SECTION_EVAL_SEED, evaluate_sections, format_section_table
-    from deepgait_warp.planner.policy import load_planner_policy, resolve_policy
+    from deepgait_warp.learning.shipped import resolve_policy
+    from deepgait_warp.planner.policy import load_planner_policy
 
     seed = SECTION_EVAL_SEED if args.seed is None else args.seed
     with quiet_stdout(args.json):
-        path = resolve_policy(args.policy, args.terrain)
+        path = resolve_policy(args.policy, "planner", args.terrain)
         policy = load_planner_policy(path)
         result = evaluate_sections(policy, policy.meta, args.terrain, section, args.episodes, seed,
                                    feasibility=args.feasibility, baselines=not args.no_baselines,
@@ -268,13 +272,13 @@ def cmd_plans_export(args) -> int:
 
 def cmd_bench(args) -> int:
     from deepgait_warp.planner.bench import format_bench, run_bench
-    from deepgait_warp.planner.policy import shipped_policy_path
+    from deepgait_warp.learning.shipped import shipped_policy_path
 
     policy = args.policy
     if policy is not None and not Path(policy).is_file():
         raise UserInputError(f"--policy: {policy!r} does not exist; expected a .pt checkpoint or .onnx file")
-    if policy is None and shipped_policy_path(args.terrain).is_file():
-        policy = str(shipped_policy_path(args.terrain))
+    if policy is None and shipped_policy_path("planner", args.terrain).is_file():
+        policy = str(shipped_policy_path("planner", args.terrain))
     with quiet_stdout(args.json):
         result = run_bench(args.terrain, args.num_envs, args.steps, policy)
     print(json.dumps(result, indent=2) if args.json else format_bench(result))

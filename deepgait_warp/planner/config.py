@@ -13,6 +13,7 @@ from deepgait_warp.config import bounds
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.feasibility.config import FeasibilityConfig
 from deepgait_warp.robot.reach import STANCE_NAMES
+from deepgait_warp.terrain.scenario import scenario_names
 
 
 def _check_range(where: str, name: str, rng: tuple[float, float]) -> None:
@@ -125,7 +126,7 @@ class EpisodeConfig:
 class PlannerEnvConfig:
     """The gait-planner MDP (paper Sec. III.A): state = support phase + goal + terrain."""
 
-    terrain: str = field(default="flat_world", metadata=bounds(choices=("flat_world", "random_stairs", "temple_ascent")))
+    terrain: str = field(default="flat_world", metadata=bounds(choices=scenario_names()))
     num_envs: int = field(default=256, metadata=bounds(1, 1_000_000))
     seed: int = field(default=0, metadata=bounds(0, 2**31 - 1))          # starts, goals, initial states
     terrain_seed: int = field(default=0, metadata=bounds(0, 2**31 - 1))  # the terrain layout
@@ -145,10 +146,9 @@ class PlannerEnvConfig:
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
 
 
-# Per-terrain defaults applied by ``default_config(terrain)`` (starts and goals as in the paper).
+# Per-terrain defaults applied by ``default_config(terrain)`` (starts and goals as in the paper);
+# a terrain not named here takes the plain defaults.
 TERRAIN_DEFAULTS: dict[str, dict] = {
-    "flat_world": {},
-    "random_stairs": {},
     # A course along +x: goals further along it than the start.
     "temple_ascent": {"episode": {"course_axis": "x"}},
 }

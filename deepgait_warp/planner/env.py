@@ -16,6 +16,7 @@ No simulator is imported here: the planner is trained without physics.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import torch
@@ -33,8 +34,11 @@ from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE, SOLVER_FAILED
 
 
 class PlannerEnv(VecEnv):
-    def __init__(self, cfg: PlannerEnvConfig, view=None, transition=None, section=None):
-        """``section`` (a ``planner.sections.Section``): draw every episode across it (evaluation)."""
+    def __init__(self, cfg: PlannerEnvConfig, view=None, transition=None, section=None, seed: int | None = None):
+        """``section`` (a ``planner.sections.Section``): draw every episode across it (evaluation).
+        ``seed``: replaces ``cfg.seed`` (the env registry builds every env as ``Env(cfg, seed=...)``)."""
+        if seed is not None and seed != cfg.seed:
+            cfg = dataclasses.replace(cfg, seed=int(seed))
         self.cfg = cfg
         self.num_envs = cfg.num_envs
         self.device = torch.device(cfg.device)

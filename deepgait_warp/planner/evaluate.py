@@ -14,13 +14,14 @@ from pathlib import Path
 import torch
 
 from deepgait_warp.config import from_dict, to_dict
+from deepgait_warp.learning.run_config import env_table_of, training_seed_of
 from deepgait_warp.planner.config import PlannerEnvConfig, default_config
 from deepgait_warp.transition_status import INFEASIBLE, SOLVER_FAILED
 
 
 def env_config_for(meta: dict | None, terrain: str, num_envs: int, seed: int, **overrides) -> PlannerEnvConfig:
     """The policy's training env config (from its meta) moved onto ``terrain``/``seed``."""
-    env_cfg = (meta or {}).get("env_config")
+    env_cfg = env_table_of(meta, "planner")
     if not env_cfg:
         return default_config(terrain, num_envs=num_envs, seed=seed, **overrides)
     data = to_dict(default_config(terrain))
@@ -117,7 +118,7 @@ _ROW_KEYS = ("episodes", "esr", "infeasible_rate", "solver_failed_rate", "time_o
 
 def training_seed(meta: dict | None) -> int | None:
     """The seed of the env the policy was trained in (its starts and goals), if recorded."""
-    return ((meta or {}).get("env_config") or {}).get("seed")
+    return training_seed_of(meta)
 
 
 def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choice: str, episodes: int,

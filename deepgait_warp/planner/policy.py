@@ -4,8 +4,8 @@ A Gaussian policy with a state-independent (learned) standard deviation, as in t
 ``CNNModel`` encodes the 32x32 heightmap with a small CNN (two strided convolutions), joins the
 result with the 1-D ``state`` group and maps both through an MLP to the 24 action means; the
 critic has the same shape. Built through ``deepgait_warp.learning.ppo_config``.
-Shipped policies (``deepgait_warp/policies/planner_<terrain>.pt``) are trimmed checkpoints:
-the actor weights and the meta needed to rebuild it, loaded with ``learning.load_policy``.
+Shipped policies (``deepgait_warp/policies/planner_<terrain>.pt``, found by ``learning.shipped``) are
+trimmed checkpoints: the actor weights and the meta needed to rebuild it, loaded with ``learning.load_policy``.
 """
 
 from __future__ import annotations
@@ -15,10 +15,7 @@ from pathlib import Path
 import torch
 
 from deepgait_warp.errors import UserInputError
-from deepgait_warp.io_utils import atomic_path
 from deepgait_warp.planner.observations import OBS_GROUPS
-
-POLICY_DIR = Path(__file__).resolve().parent.parent / "policies"
 
 CNN_CFG = {
     "output_channels": [8, 16],
@@ -51,27 +48,6 @@ def planner_train_cfg(num_steps_per_env: int = 16, save_interval: int = 25, init
     )
 
 
-def shipped_policy_path(terrain: str) -> Path:
-    return POLICY_DIR / f"planner_{terrain}.pt"
-
-
-def resolve_policy(policy: str | None, terrain: str) -> Path:
-    """The --policy file, or the shipped policy for ``terrain`` (UserInputError if none)."""
-    if policy:
-        path = Path(policy)
-        if not path.is_file():
-            raise UserInputError(f"--policy: {policy!r} does not exist; expected a .pt checkpoint or .onnx file")
-        return path
-    path = shipped_policy_path(terrain)
-    if not path.is_file():
-        shipped = sorted(p.stem.removeprefix("planner_") for p in POLICY_DIR.glob("planner_*.pt"))
-        raise UserInputError(
-            f"--policy: no shipped planner policy for terrain {terrain!r}; pass --policy FILE "
-            f"(shipped: {', '.join(shipped) or 'none'})"
-        )
-    return path
-
-
 def load_planner_policy(path: str | Path):
     """A callable obs TensorDict -> actions (the Gaussian's mean), with ``.meta``."""
     from deepgait_warp.learning import load_policy
@@ -81,16 +57,3 @@ def load_planner_policy(path: str | Path):
     if meta.get("kind") not in (None, "planner"):
         raise UserInputError(f"--policy: {str(path)!r} is a {meta.get('kind')!r} policy; expected a planner policy")
     return policy
-
-
-def trim_checkpoint(checkpoint: str | Path, out_path: str | Path) -> Path:
-    """Write a small shippable copy of a training checkpoint: actor weights + meta only."""
-    from deepgait_warp.learning import load_checkpoint
-
-    state = load_checkpoint(checkpoint)
-    meta = dict(state["meta"])
-    meta["history"] = meta.get("history", [])[-1:]
-    small = {"actor_state_dict": state["actor_state_dict"], "meta": meta, "iteration": state.get("iteration")}
-    with atomic_path(out_path) as tmp:
-        torch.save(small, tmp)
-    return Path(out_path)

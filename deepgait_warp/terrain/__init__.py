@@ -12,10 +12,10 @@ See docs/terrain.md for the design, parameters and conventions.
 from deepgait_warp.terrain.kinds import TERRAIN_KINDS, TerrainKind
 from deepgait_warp.terrain.raster import HeightRaster
 from deepgait_warp.terrain.scenario import (Scenario, build_terrain, list_scenarios, load_scenario,
-                                            load_terrain)
+                                            load_terrain, scenario_names)
 from deepgait_warp.terrain.terrain import Terrain, make_terrain
 
 __all__ = [
     "TERRAIN_KINDS", "TerrainKind", "HeightRaster", "Scenario", "Terrain", "build_terrain",
-    "list_scenarios", "load_scenario", "load_terrain", "make_terrain",
+    "list_scenarios", "load_scenario", "load_terrain", "make_terrain", "scenario_names",
 ]

@@ -47,6 +47,12 @@ class Scenario:
                 "params": to_dict(self.config)}
 
 
+def scenario_names() -> tuple[str, ...]:
+    """The names of the scenarios (terrains/*.toml): the one list of terrain names every command,
+    config and test reads."""
+    return tuple(sorted(path.stem for path in SCENARIO_DIR.glob("*.toml")))
+
+
 def list_scenarios() -> dict[str, str]:
     """Scenario name -> one-line description, for every terrains/*.toml."""
     out = {}
