@@ -1,7 +1,7 @@
 """A Warp kernel launch recorded once and replayed, re-packing only the arguments that changed.
 
-``wp.launch`` checks and packs every argument on every call: 60-130 us on this CPU for the
-controller's kernels with their ~25 arguments, more than the kernels' own work at 64 robots.
+``wp.launch`` checks and packs every argument on every call; for the controller's kernels with
+their ~25 arguments that costs more than the kernels' own work at 64 robots (docs/benchmarks.md).
 A recorded command (``record_cmd=True``) replays with the packed arguments; ``RecordedLaunch``
 re-packs an argument only when the caller passes a different object for it (a new Warp array,
 another scalar), so persistent buffers with cached Warp views cost nothing per call.

@@ -7,7 +7,7 @@ so that load from other processes hits both alike; overhead = median(env step) /
 median(physics) - 1 (also given from the means). The parts (sensing kernel; step kernel: plan
 query, rewards, terminations and metrics; observation kernel; a reset of the expected number of
 robots) are timed alone.
-The goal (issue #6) is overhead <= 30 % of the bare physics time.
+The goal is an overhead of at most 30 % of the bare physics time.
 """
 
 from __future__ import annotations

@@ -36,7 +36,7 @@ from deepgait_warp.controller.physics import ControllerPhysics
 from deepgait_warp.controller.phase_plan import HeightFn, PhasePlan, generate_cyclic_plans, select_plans
 from deepgait_warp.controller.plan_library import load_plan_library
 from deepgait_warp.controller.rewards import STEP_TERMS, TERMS, term_weights
-from deepgait_warp.controller.step_kernels import StepKernels
+from deepgait_warp.controller.step_kernels import LOG_AGREEMENT, LOG_TERMINATED, StepKernels
 from deepgait_warp.controller.touchdowns import TouchdownTracker
 from deepgait_warp.robot.kinematics import inverse_kinematics
 from deepgait_warp.frames import quat_to_matrix, rotate_xy_by_yaw, rpy_to_quat
@@ -304,8 +304,8 @@ class ControllerEnv(VecEnv):
         means = step_means.unbind(0)
         log = {f"/reward/{k}": means[i] for i, k in enumerate(STEP_TERMS)}
         log["/reward/r_td"] = r_td.mean()
-        log["/track/contact_agreement"] = means[len(STEP_TERMS)]
-        log["/track/terminated"] = means[len(STEP_TERMS) + 1]
+        log["/track/contact_agreement"] = means[LOG_AGREEMENT]
+        log["/track/terminated"] = means[LOG_TERMINATED]
         return log
 
     def _episode_summary(self, ids: torch.Tensor, flags: dict) -> dict[str, torch.Tensor]:

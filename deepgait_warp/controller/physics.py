@@ -116,7 +116,7 @@ class SimPhysics(ControllerPhysics):
         """m standing spots (xy (m,2), yaw (m,)) on the terrain (in its spawn region, if one was
         given), drawn from a pool.
 
-        The terrain's rejection sampler costs ~10 ms per call whatever m is; resets happen
+        The terrain's rejection sampler has a fixed cost per call whatever m is, and resets happen
         on most steps, so a pool of POSE_POOL valid poses is drawn once and indexed."""
         if self._pool is None:
             pos, yaw = self.terrain.sample_standing_poses(self._rng, POSE_POOL, region=self._spawn_region)

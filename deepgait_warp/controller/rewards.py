@@ -25,11 +25,10 @@ terms by the step kernel (``step_kernels.py``), with this module's functions as 
 function); the step kernel reads its weights in this order, and the step reward is
 ``scale * sum``. a = ``survival_share`` (0.5) is a constant part
 of the foothold reward: without it the penalties of an exploring policy outweigh r_e on
-most steps (measured: -0.5 against +0.2 per step in the first 175 iterations of a flat-
-world run) and ending the episode by falling becomes the best return. r_v is
-saturated (quadratic near zero, bounded by w_v) so that the jitter of an exploring
-policy cannot make every step negative (measured: the plain quadratic reached -5 per
-step under 0.25 rad action noise, against r_e <= 2, teaching the agent to fall early).
+most steps and ending the episode by falling becomes the best return. r_v is saturated
+(quadratic near zero, bounded by w_v) so that the jitter of an exploring policy cannot make
+every step negative, which also teaches it to fall early (the runs behind both choices:
+docs/controller.md, "Reward (Eq. 4)").
 """
 
 from __future__ import annotations

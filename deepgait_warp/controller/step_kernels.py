@@ -22,21 +22,35 @@ import warp as wp
 from deepgait_warp.controller.config import ControllerEnvConfig
 from deepgait_warp.controller.observations import OBS_DIM, RobotState, obs_slices
 from deepgait_warp.controller.rewards import STEP_TERMS, term_weights
-from deepgait_warp.sim.state_kernel import state_columns
+from deepgait_warp.sim.state_kernel import (S_ANG_VEL_B, S_BASE_POS, S_BASE_ROT, S_COLLISION, S_CONTACTS, S_FEET,
+                                            S_JOINT_POS, S_JOINT_VEL, S_LIN_VEL_B, S_TORQUE)
 from deepgait_warp.warp_launch import RecordedLaunch
 
-NUM_TERMS = 7      # rewards.STEP_TERMS order (the kernel writes their formulas in this order)
+NUM_TERMS = len(STEP_TERMS)
 NUM_METRICS = 12   # env.METRICS order
 NUM_FLAGS = 4      # attitude, contact, time_out, terminated
 
+# The step kernel computes the terms' formulas in this order (rewards.py is their reference).
+assert STEP_TERMS == ("r_e", "r_tc", "r_sw", "r_sl", "r_t", "r_v", "r_a")
 
-assert STEP_TERMS == ("r_e", "r_tc", "r_sw", "r_sl", "r_t", "r_v", "r_a") and NUM_TERMS == len(STEP_TERMS)
+# Slots of the per-step log sums after the terms: contact agreement, terminations.
+LOG_AGREEMENT = wp.constant(NUM_TERMS)
+LOG_TERMINATED = wp.constant(NUM_TERMS + 1)
+LOG_SLOTS = NUM_TERMS + 2
 
-# Columns of the packed robot state (RobotState.packed_rows) that the kernels read literally.
-_COLS = state_columns()
-assert [_COLS[k].start for k in ("base_pos_w", "base_rot_w", "lin_vel_b", "ang_vel_b", "joint_pos", "joint_vel",
-                                 "feet_w", "contacts", "joint_torque", "base_collision")] == \
-    [0, 3, 12, 15, 18, 30, 42, 54, 58, 70]
+# First column of each observation block (OBS_LAYOUT), as Warp constants for the observation kernel.
+_OBS = obs_slices()
+O_FOOTHOLD_ERR = wp.constant(_OBS["foothold_error_b"].start)
+O_TARGET_CONTACTS = wp.constant(_OBS["target_contacts"].start)
+O_GRAVITY = wp.constant(_OBS["gravity_axis_b"].start)
+O_HEIGHT = wp.constant(_OBS["height_above_stance"].start)
+O_LIN_VEL = wp.constant(_OBS["lin_vel_b"].start)
+O_ANG_VEL = wp.constant(_OBS["ang_vel_b"].start)
+O_CONTACTS = wp.constant(_OBS["contacts"].start)
+O_JOINT_POS = wp.constant(_OBS["joint_pos"].start)
+O_JOINT_VEL = wp.constant(_OBS["joint_vel"].start)
+O_PREV_TARGETS = wp.constant(_OBS["prev_targets"].start)
+O_PHASE = wp.constant(_OBS["phase"].start)
 
 
 @wp.func
@@ -46,12 +60,14 @@ def _vec(a: wp.array2d(dtype=wp.float32), i: int, col: int):
 
 @wp.func
 def _rot(st: wp.array2d(dtype=wp.float32), i: int):
-    return wp.mat33(st[i, 3], st[i, 4], st[i, 5], st[i, 6], st[i, 7], st[i, 8], st[i, 9], st[i, 10], st[i, 11])
+    b = S_BASE_ROT
+    return wp.mat33(st[i, b], st[i, b + 1], st[i, b + 2], st[i, b + 3], st[i, b + 4], st[i, b + 5],
+                    st[i, b + 6], st[i, b + 7], st[i, b + 8])
 
 
 @wp.func
 def _contact(st: wp.array2d(dtype=wp.float32), i: int, k: int):
-    return st[i, 54 + k] > 0.5
+    return st[i, S_CONTACTS + k] > 0.5
 
 
 @wp.kernel
@@ -96,7 +112,7 @@ def _step_kernel(
     r = _rot(st, i)
     tilt_cos = wp.clamp(r[2, 2], -1.0, 1.0)
     attitude = tilt_cos < cos_max_tilt
-    collision = st[i, 70] > 0.5
+    collision = st[i, S_COLLISION] > 0.5
     terminated = attitude or collision
     time_out = episode_length[i] >= wp.int64(max_episode_length) and not terminated
     counted = time_s[i] >= metrics_skip_s
@@ -118,7 +134,7 @@ def _step_kernel(
         cf = wp.where(c, 1.0, 0.0)
         count = wp.where(c, contact_count[i, k] + 1, 0)
         contact_count[i, k] = count
-        foot = _vec(st, i, 42 + 3 * k)
+        foot = _vec(st, i, S_FEET + 3 * k)
         err = _vec(targets, i, 3 * k) - foot
         xy_err = wp.length(wp.vec2(err[0], err[1]))
         inside = xy_err <= radius and wp.abs(err[2]) <= half_height
@@ -144,8 +160,11 @@ def _step_kernel(
             stance_err += xy_err
     tau = float(0.0)
     for j in range(12):
-        tau += st[i, 58 + j] * st[i, 58 + j]
-    motion = st[i, 14] * st[i, 14] + st[i, 15] * st[i, 15] + st[i, 16] * st[i, 16]  # v_z, w_x, w_y (base)
+        tau += st[i, S_TORQUE + j] * st[i, S_TORQUE + j]
+    v_z = st[i, S_LIN_VEL_B + 2]
+    w_x = st[i, S_ANG_VEL_B]
+    w_y = st[i, S_ANG_VEL_B + 1]
+    motion = v_z * v_z + w_x * w_x + w_y * w_y  # base frame
     terms[i, 0] = weights[0] * (survival + (1.0 - survival) * 0.25 * foothold)
     terms[i, 1] = weights[1] * track
     terms[i, 2] = -weights[2] * swing
@@ -182,12 +201,8 @@ def _step_kernel(
     if counting[i] != 0:
         for k in range(12):
             wp.atomic_add(total_metrics, k, wp.float64(metrics[i, k]))
-    wp.atomic_add(step_sums, 7, 0.25 * agree_n)
-    wp.atomic_add(step_sums, 8, wp.where(terminated, 1.0, 0.0))
-
-
-# Column offsets of OBS_LAYOUT that the observation kernel writes literally.
-assert [sl.start for sl in obs_slices().values()] == [0, 12, 16, 19, 20, 23, 26, 30, 42, 54, 66] and OBS_DIM == 67
+    wp.atomic_add(step_sums, LOG_AGREEMENT, 0.25 * agree_n)
+    wp.atomic_add(step_sums, LOG_TERMINATED, wp.where(terminated, 1.0, 0.0))
 
 
 @wp.kernel
@@ -204,28 +219,28 @@ def _observation_kernel(
     lowest = float(1.0e30)
     lowest_any = float(1.0e30)
     for k in range(4):
-        e = r_t * (_vec(targets, i, 3 * k) - _vec(st, i, 42 + 3 * k))
+        e = r_t * (_vec(targets, i, 3 * k) - _vec(st, i, S_FEET + 3 * k))
         for j in range(3):
-            obs[i, 3 * k + j] = wp.clamp(e[j] * scales[0], -clip, clip)
-        obs[i, 12 + k] = wp.where(target_contacts[i, k], 1.0, 0.0)
+            obs[i, O_FOOTHOLD_ERR + 3 * k + j] = wp.clamp(e[j] * scales[0], -clip, clip)
+        obs[i, O_TARGET_CONTACTS + k] = wp.where(target_contacts[i, k], 1.0, 0.0)
         c = _contact(st, i, k)
-        obs[i, 26 + k] = wp.where(c, 1.0, 0.0)
-        z = st[i, 44 + 3 * k]
+        obs[i, O_CONTACTS + k] = wp.where(c, 1.0, 0.0)
+        z = st[i, S_FEET + 3 * k + 2]
         lowest_any = wp.min(lowest_any, z)
         if c:
             lowest = wp.min(lowest, z)
     if lowest > 1.0e29:  # no foot grounded: the lowest of all feet
         lowest = lowest_any
-    obs[i, 19] = wp.clamp(st[i, 2] - lowest, -clip, clip)
+    obs[i, O_HEIGHT] = wp.clamp(st[i, S_BASE_POS + 2] - lowest, -clip, clip)
     for j in range(3):
-        obs[i, 16 + j] = wp.clamp(r_t[j, 2], -clip, clip)  # R^T e_z: the third row of R
-        obs[i, 20 + j] = wp.clamp(st[i, 12 + j] * scales[1], -clip, clip)
-        obs[i, 23 + j] = wp.clamp(st[i, 15 + j] * scales[2], -clip, clip)
+        obs[i, O_GRAVITY + j] = wp.clamp(r_t[j, 2], -clip, clip)  # R^T e_z: the third row of R
+        obs[i, O_LIN_VEL + j] = wp.clamp(st[i, S_LIN_VEL_B + j] * scales[1], -clip, clip)
+        obs[i, O_ANG_VEL + j] = wp.clamp(st[i, S_ANG_VEL_B + j] * scales[2], -clip, clip)
     for j in range(12):
-        obs[i, 30 + j] = wp.clamp(st[i, 18 + j] - default_joint_pos[j], -clip, clip)
-        obs[i, 42 + j] = wp.clamp(st[i, 30 + j] * scales[3], -clip, clip)
-        obs[i, 54 + j] = wp.clamp(prev_targets[i, j] - default_joint_pos[j], -clip, clip)
-    obs[i, 66] = wp.clamp(eta[i], -clip, clip)
+        obs[i, O_JOINT_POS + j] = wp.clamp(st[i, S_JOINT_POS + j] - default_joint_pos[j], -clip, clip)
+        obs[i, O_JOINT_VEL + j] = wp.clamp(st[i, S_JOINT_VEL + j] * scales[3], -clip, clip)
+        obs[i, O_PREV_TARGETS + j] = wp.clamp(prev_targets[i, j] - default_joint_pos[j], -clip, clip)
+    obs[i, O_PHASE] = wp.clamp(eta[i], -clip, clip)
 
 
 def _rows(x: torch.Tensor, width: int) -> wp.array:
@@ -237,8 +252,7 @@ class StepKernels:
     """Launches the two kernels for one environment.
 
     Constant inputs and the outputs live in buffers made once, with their Warp views: making a
-    Warp view of a tensor costs 5-20 us on this CPU, more than the kernels themselves at 64
-    robots. The env's own state buffers (counters, sums, clocks) are updated in place, so their
+    Warp view of a tensor costs more than the kernels themselves at 64 robots. The env's own state buffers (counters, sums, clocks) are updated in place, so their
     views are cached too (and remade if the env replaces a tensor)."""
 
     def __init__(self, cfg: ControllerEnvConfig, num_envs: int, device: torch.device,
@@ -260,7 +274,7 @@ class StepKernels:
             "terms": torch.zeros(n, NUM_TERMS, **f32), "reward": torch.zeros(n, **f32),
             "flags": torch.zeros(n, NUM_FLAGS, dtype=torch.int32, device=device),
             "metrics": torch.zeros(n, NUM_METRICS, **f32), "obs": torch.zeros(n, OBS_DIM, **f32),
-            "step_sums": torch.zeros(NUM_TERMS + 2, **f32),
+            "step_sums": torch.zeros(LOG_SLOTS, **f32),
             "targets": torch.zeros(n, 4, 3, **f32), "eta": torch.zeros(n, **f32),
             "target_contacts": torch.zeros(n, 4, dtype=torch.bool, device=device),
         }

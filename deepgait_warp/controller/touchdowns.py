@@ -49,6 +49,25 @@ EPISODE_COUNTERS = ("planned", "hits", "unplanned")
 
 _T = {name: i for i, name in enumerate(TOTALS)}
 
+# Slots of TOTALS, as Warp constants for the kernel.
+T_PLANNED = wp.constant(_T["planned"])
+T_HITS = wp.constant(_T["hits"])
+T_MISSES = wp.constant(_T["misses"])
+T_LOST_TO_FALLS = wp.constant(_T["lost_to_falls"])
+T_UNPLANNED = wp.constant(_T["unplanned"])
+T_ERROR_SUM = wp.constant(_T["error_sum_m"])
+T_CLEARANCE_SUM = wp.constant(_T["clearance_sum_m"])
+T_CLEARANCE_COUNT = wp.constant(_T["clearance_count"])
+T_STEPS = wp.constant(_T["steps"])
+T_TILT_SUM = wp.constant(_T["tilt_sum_rad"])
+T_HEIGHT_DEV_SQ_SUM = wp.constant(_T["height_dev_sq_sum_m2"])
+T_HEIGHT_COUNT = wp.constant(_T["height_count"])
+T_TORQUE_SQ_SUM = wp.constant(_T["torque_sq_sum_nm2"])
+T_ROBOT_TIME = wp.constant(_T["robot_time_s"])
+# The error histogram's bins, as Warp constants for the kernel.
+_BIN_M = wp.constant(ERROR_BIN_M)
+_BINS = wp.constant(ERROR_BINS)
+
 
 @dataclass(frozen=True)
 class _Columns:
@@ -153,13 +172,13 @@ def _touchdown_kernel(
                     planned += 1.0
                     if err <= radius_m:
                         hits += 1.0
-                    wp.atomic_add(totals, 5, wp.float64(err))
-                    b = wp.min(int(err / 0.001), 500)
+                    wp.atomic_add(totals, T_ERROR_SUM, wp.float64(err))
+                    b = wp.min(int(err / _BIN_M), _BINS)
                     wp.atomic_add(error_hist, b, wp.float64(1.0))
                     if swing_top_z[i, k] > -1.0e29:
                         top = swing_top_z[i, k] - wp.max(liftoff_z[i, k], fz)
-                        wp.atomic_add(totals, 6, wp.float64(top))
-                        wp.atomic_add(totals, 7, wp.float64(1.0))
+                        wp.atomic_add(totals, T_CLEARANCE_SUM, wp.float64(top))
+                        wp.atomic_add(totals, T_CLEARANCE_COUNT, wp.float64(1.0))
                 ptr = _next_rising(plan_contacts, i, k, ptr + 1, num_phases)
         if rise and not matched and counts and past_skip:
             unplanned += 1.0
@@ -176,32 +195,30 @@ def _touchdown_kernel(
     planned += lost
     misses += lost
     if counts:
-        wp.atomic_add(totals, 0, wp.float64(planned))
-        wp.atomic_add(totals, 1, wp.float64(hits))
-        wp.atomic_add(totals, 2, wp.float64(misses))
-        wp.atomic_add(totals, 3, wp.float64(lost))
-        wp.atomic_add(totals, 4, wp.float64(unplanned))
+        wp.atomic_add(totals, T_PLANNED, wp.float64(planned))
+        wp.atomic_add(totals, T_HITS, wp.float64(hits))
+        wp.atomic_add(totals, T_MISSES, wp.float64(misses))
+        wp.atomic_add(totals, T_LOST_TO_FALLS, wp.float64(lost))
+        wp.atomic_add(totals, T_UNPLANNED, wp.float64(unplanned))
         episode[i, 0] = episode[i, 0] + planned
         episode[i, 1] = episode[i, 1] + hits
         episode[i, 2] = episode[i, 2] + unplanned
         if past_skip:
-            wp.atomic_add(totals, 8, wp.float64(1.0))
-            wp.atomic_add(totals, 13, wp.float64(dt))
-            wp.atomic_add(totals, 9, wp.float64(wp.acos(wp.clamp(st[i, col_rot + 8], -1.0, 1.0))))
+            wp.atomic_add(totals, T_STEPS, wp.float64(1.0))
+            wp.atomic_add(totals, T_ROBOT_TIME, wp.float64(dt))
+            wp.atomic_add(totals, T_TILT_SUM, wp.float64(wp.acos(wp.clamp(st[i, col_rot + 8], -1.0, 1.0))))
             if grounded_n > 0.0:
                 dev = st[i, col_base + 2] - grounded_z / grounded_n - stance_height_m
-                wp.atomic_add(totals, 10, wp.float64(dev * dev))
-                wp.atomic_add(totals, 11, wp.float64(1.0))
+                wp.atomic_add(totals, T_HEIGHT_DEV_SQ_SUM, wp.float64(dev * dev))
+                wp.atomic_add(totals, T_HEIGHT_COUNT, wp.float64(1.0))
             tau = float(0.0)
             for j in range(12):
                 t = st[i, col_torque + j]
                 tau += t * t
                 wp.atomic_max(torque_peak, 0, wp.abs(t))
-            wp.atomic_add(totals, 12, wp.float64(tau / 12.0))
+            wp.atomic_add(totals, T_TORQUE_SQ_SUM, wp.float64(tau / 12.0))
 
 
-assert _T["error_sum_m"] == 5 and _T["clearance_sum_m"] == 6 and _T["steps"] == 8 and _T["robot_time_s"] == 13
-assert ERROR_BIN_M == 0.001 and ERROR_BINS == 500  # literal in the kernel
 
 
 class TouchdownTracker:

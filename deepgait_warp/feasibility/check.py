@@ -67,8 +67,7 @@ def _prefilter(prev: SupportPhase, nxt: SupportPhase, cfg: FeasibilityConfig) ->
 def check_transitions(prev: SupportPhase, nxt: SupportPhase, mu: float | torch.Tensor = 0.7,
                       config: FeasibilityConfig | None = None) -> FeasibilityResult:
     """Verdicts for N transitions prev[i] -> nxt[i]; ``mu`` a scalar or (N,) friction coefficient."""
-    # Input checks included: even torch.isfinite on (N,4,3) took 20-36 ms with two intra-op
-    # threads while another process held a core (0.3 ms with one).
+    # Input checks included: with intra-op threads even they stall when another process holds a core.
     with _single_torch_thread():
         return _check(prev, nxt, mu, config or FeasibilityConfig())
 
@@ -104,8 +103,8 @@ def _check(prev: SupportPhase, nxt: SupportPhase, mu, cfg: FeasibilityConfig) ->
 @contextlib.contextmanager
 def _single_torch_thread():
     """Assembly runs many small tensor ops: torch's intra-op threads only add sync cost and
-    fight the solver's threads (measured 0.15 s single-threaded vs 0.6–1.7 s with 2 threads
-    for 2,000 cases on the 2-core box). Restored afterwards."""
+    fight the solver's threads (docs/benchmarks.md, "Figures behind choices in the code").
+    Restored afterwards."""
     before = torch.get_num_threads()
     torch.set_num_threads(1)
     try:

@@ -37,7 +37,7 @@ class FeasibilityConfig:
     eps_abs: float = field(default=1e-6, metadata=bounds(1e-12, 1e-2))
     max_iter: int = field(default=50, metadata=bounds(1, 100000))
     num_threads: int = field(default=2, metadata=bounds(1, 64))
-    # "box": solve_no_gil with native box bounds on a thread pool (faster here);
+    # "box": solve_no_gil with native box bounds on a thread pool (the faster path, solve.py);
     # "batchqp": BatchQP + solve_in_parallel, bounds as rows (see solve.py).
     solver: str = field(default="box", metadata=bounds(choices=("box", "batchqp")))
     # A SOLVED answer must reproduce the wrench to this residual (body weights) to count as FEASIBLE.

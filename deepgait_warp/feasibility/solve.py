@@ -23,7 +23,7 @@ Two solver paths (``FeasibilityConfig.solver``), same LP, same verdicts:
 
 * ``"box"`` (default): ``proxqp.dense.solve_no_gil`` per case with proxsuite's native box
   constraints for the bounds on z, over a pool of ``num_threads`` Python threads (the
-  call releases the GIL). Measured 2–4× faster here than the BatchQP path, because the
+  call releases the GIL). Faster than the BatchQP path (docs/benchmarks.md), because the
   71 bound rows do not enter the dense factorisations as general inequalities.
 * ``"batchqp"``: ``BatchQP.init_qp_in_place`` + ``solve_in_parallel``. ``init_qp_in_place``
   cannot enable box constraints, so the bounds on z become identity rows of C.
@@ -51,7 +51,7 @@ PARALLEL_MIN_BATCH = 16
 
 @functools.cache
 def _pool(threads: int) -> ThreadPoolExecutor:
-    """One thread team per size, kept for the process: starting threads per call cost ~3 ms each."""
+    """One thread team per size, kept for the process: starting threads per call costs more than small solves."""
     return ThreadPoolExecutor(threads, thread_name_prefix="proxsuite")
 
 

@@ -108,7 +108,7 @@ def format_report(result: dict, policy_path: Path | str) -> str:
     )
 
 
-# --- ESR by terrain section (issue 12) ---------------------------------------------------------
+# --- ESR by terrain section ---------------------------------------------------------
 # Default seed of section evaluations: neither the training seed of the shipped planners (their
 # env config says 0) nor the seeds their checkpoints were selected on (10-12, docs/results.md),
 # so no evaluation start repeats a training or selection draw. ``--seed`` overrides it.

@@ -1,4 +1,4 @@
-"""Planner episodes by terrain section: a success *is* a crossing (issue 12, paper Table III).
+"""Planner episodes by terrain section: a success *is* a crossing (the paper's Table III).
 
 A ``Section`` is one kind of obstacle of a terrain, e.g. Temple-Ascent's ``stairs_up`` or
 Random-Stairs' ``step_down``. It holds one or more ``Crossing``s: a strip of the terrain

@@ -27,8 +27,8 @@ FALL_TILT_COS = math.cos(math.radians(45.0))
 @contextlib.contextmanager
 def _cpu_threads_for(backend: str, device: str | None):
     """MuJoCo C's rollout threads use every core; torch's OpenMP pool then makes each small
-    tensor op slow (a (64, 4) max took 7 ms on this 2-core machine): one torch thread while
-    the command runs (restored after, for callers of cli.main in the same process)."""
+    tensor op slow (it waits for busy cores): one torch thread while the command runs (restored
+    after, for callers of cli.main in the same process)."""
     prev = torch.get_num_threads()
     if backend == "mujoco_c" and device in (None, "cpu"):
         torch.set_num_threads(1)

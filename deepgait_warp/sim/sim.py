@@ -77,7 +77,7 @@ class Sim:
         self.base_mass_kg = torch.full((n,), cfg.base_mass_kg, dtype=self.dtype, device=self.device)
         self.shank_length_m = torch.full((n,), cfg.shank_length_m, dtype=self.dtype, device=self.device)
         # Sensor blocks are contiguous in the generated model: read them as slices/views
-        # (advanced indexing of small tensors costs ~1 ms per call on this CPU).
+        # (advanced indexing of small tensors costs far more per call than a view).
         f0, d0 = int(lay.foot_found[0]), int(lay.foot_dist[0, 0])
         assert np.array_equal(lay.foot_found, f0 + 4 * np.arange(4)), "foot sensors not contiguous"
         assert np.array_equal(lay.foot_dist[:, 0], d0 + 2 * np.arange(4)), "foot dist sensors not contiguous"

@@ -2,9 +2,9 @@
 
 ``Sim``'s properties compute the same quantities with whole-batch torch ops (base rotation
 from the quaternion, feet by forward kinematics, velocities in the base frame, contact
-flags). Each of those ~60 small ops costs microseconds on a CPU, which made sensing the
-largest part of the controller environment's overhead (0.3-0.7 ms per step at 64 robots
-against a 3.7 ms physics step). Here one kernel launch, one thread per robot, reads
+flags). Each of those ~60 small ops costs microseconds on a CPU, enough to make sensing the
+largest part of the controller environment's overhead (docs/benchmarks.md). Here one kernel
+launch, one thread per robot, reads
 ``qpos``, ``qvel`` and ``sensordata`` where the backend keeps them (no copies) and writes
 one float32 row per robot in ``STATE_LAYOUT`` order; the caller takes views of it.
 
@@ -46,9 +46,19 @@ def state_columns() -> dict[str, slice]:
     return column_slices(STATE_LAYOUT)
 
 
-# The kernel writes these column offsets literally; keep them in step with STATE_LAYOUT.
-assert [start for start in (sl.start for sl in state_columns().values())] == [0, 3, 12, 15, 18, 30, 42, 54, 58, 70]
-assert STATE_WIDTH == 71
+# First column of each block, as Warp constants: the kernels here and in the controller index
+# rows by these names, so STATE_LAYOUT alone decides where a block sits.
+_STATE = state_columns()
+S_BASE_POS = wp.constant(_STATE["base_pos_w"].start)
+S_BASE_ROT = wp.constant(_STATE["base_rot_w"].start)
+S_LIN_VEL_B = wp.constant(_STATE["lin_vel_b"].start)
+S_ANG_VEL_B = wp.constant(_STATE["ang_vel_b"].start)
+S_JOINT_POS = wp.constant(_STATE["joint_pos"].start)
+S_JOINT_VEL = wp.constant(_STATE["joint_vel"].start)
+S_FEET = wp.constant(_STATE["feet_w"].start)
+S_CONTACTS = wp.constant(_STATE["contacts"].start)
+S_TORQUE = wp.constant(_STATE["joint_torque"].start)
+S_COLLISION = wp.constant(_STATE["base_collision"].start)
 
 
 @wp.func
@@ -82,15 +92,15 @@ def _robot_state(qpos: wp.array2d(dtype=Any), qvel: wp.array2d(dtype=Any),
     v_w = wp.vec3(float(qvel[i, 0]), float(qvel[i, 1]), float(qvel[i, 2]))
     v_b = wp.transpose(rot) * v_w
     for k in range(3):
-        out[i, k] = pos[k]
-        out[i, 12 + k] = v_b[k]
-        out[i, 15 + k] = float(qvel[i, 3 + k])  # the free joint's angular velocity is in the body frame
+        out[i, S_BASE_POS + k] = pos[k]
+        out[i, S_LIN_VEL_B + k] = v_b[k]
+        out[i, S_ANG_VEL_B + k] = float(qvel[i, 3 + k])  # the free joint's angular velocity is in the body frame
         for j in range(3):
-            out[i, 3 + 3 * k + j] = rot[k, j]
+            out[i, S_BASE_ROT + 3 * k + j] = rot[k, j]
     for j in range(12):
-        out[i, 18 + j] = float(qpos[i, joint_q[j]])
-        out[i, 30 + j] = float(qvel[i, joint_d[j]])
-        out[i, 58 + j] = float(sensordata[i, torque_sd[j]])
+        out[i, S_JOINT_POS + j] = float(qpos[i, joint_q[j]])
+        out[i, S_JOINT_VEL + j] = float(qvel[i, joint_d[j]])
+        out[i, S_TORQUE + j] = float(sensordata[i, torque_sd[j]])
     scale = float(shank_length[i]) / nominal_shank
     for leg in range(4):
         s = wp.vec3(shank_xy[leg][0] * scale, shank_xy[leg][1], shank_z * scale + sphere_above_frame)
@@ -99,16 +109,16 @@ def _robot_state(qpos: wp.array2d(dtype=Any), qvel: wp.array2d(dtype=Any),
         p = o_haa[leg] + _rot_x(p, float(qpos[i, joint_q[3 * leg]]))
         foot = pos + rot * p
         for k in range(3):
-            out[i, 42 + 3 * leg + k] = foot[k]
+            out[i, S_FEET + 3 * leg + k] = foot[k]
         b = foot_sd0 + 4 * leg
         force = wp.vec3(float(sensordata[i, b + 1]), float(sensordata[i, b + 2]), float(sensordata[i, b + 3]))
         touching = float(sensordata[i, b]) > 0.0 and wp.length(force) > contact_threshold
-        out[i, 54 + leg] = wp.where(touching, 1.0, 0.0)
+        out[i, S_CONTACTS + leg] = wp.where(touching, 1.0, 0.0)
     hit = float(0.0)
     for j in range(collision_sd.shape[0]):
         if float(sensordata[i, collision_sd[j]]) > 0.0:
             hit = 1.0
-    out[i, 70] = hit
+    out[i, S_COLLISION] = hit
 
 
 def _leg_constants(device):
