@@ -10,7 +10,6 @@ import torch
 from deepgait_warp import frames
 from deepgait_warp.robot.anymal_b import LEG_NAMES
 from deepgait_warp.sim import Sim, SimulationError, pd_torque
-from deepgait_warp.sim import sensing
 
 FLAT_POS = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [0.0, 3.0, 0.0]])
 

@@ -12,8 +12,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import torch
-
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.planner.observations import OBS_GROUPS
 
