@@ -140,3 +140,23 @@ def test_residual_policy_trains_exports_and_evaluates_on_the_model_based_control
     # A barely trained residual stays close to the model-based controller it moves.
     assert rows["policy"]["planned_touchdowns"] == rows["model_based"]["planned_touchdowns"] > 0
     assert rows["policy"]["footholds_within_5cm"] >= rows["model_based"]["footholds_within_5cm"] - 0.5
+
+
+def test_shipped_residual_policy_places_its_feet(tmp_path, capsys):
+    """The shipped residual controller (a policy on the model-based controller's targets): its
+    checkpoint and ONNX carry the base it was trained on, and on fast crawl plans it reaches
+    planned footholds where zero actions reach none (same plans and starts)."""
+    from deepgait_warp.controller.evaluate import load_controller_policy
+    from deepgait_warp.controller.model_based import ResidualPolicy, as_env_controller
+    from deepgait_warp.learning.shipped import POLICY_DIR
+
+    pt = POLICY_DIR / "controller_residual_flat_world.pt"
+    for path in (pt, pt.with_suffix(".onnx")):
+        assert isinstance(as_env_controller(load_controller_policy(str(path))), ResidualPolicy)
+    config = tmp_path / "ep.toml"
+    config.write_text("[controller]\nepisode_length_s = 3.0\n")
+    assert main(["eval", "controller", "--policy", str(pt), "--episodes", "4", "--num-envs", "4", "--seed", "101",
+                 "--plan-preset", "fast_crawl", "--json", "--config", str(config)]) == 0
+    rows = {r["controller"]: r for r in json.loads(capsys.readouterr().out)["rows"]}
+    assert rows["policy"]["planned_touchdowns"] >= 20
+    assert rows["policy"]["footholds_within_5cm"] >= 0.8 and rows["zero"]["footholds_within_5cm"] in (0.0, None)
