@@ -109,3 +109,11 @@ def test_export_bad_input(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and all(line.startswith("deepgait: error:") for line in err)
     assert not (tmp_path / "x.onnx").exists()
+
+
+def test_rolling_mean_of_the_learning_curves():
+    from deepgait_warp.learning.plots import rolling_mean
+
+    assert rolling_mean([1.0, 2.0, 3.0, 4.0], 2) == [1.0, 1.5, 2.5, 3.5]
+    assert rolling_mean([5.0, 7.0], 1) == [5.0, 7.0]
+    assert rolling_mean([], 3) == []
