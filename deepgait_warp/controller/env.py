@@ -39,7 +39,7 @@ from deepgait_warp.controller.rewards import STEP_TERMS, TERMS, term_weights
 from deepgait_warp.controller.step_kernels import LOG_AGREEMENT, LOG_TERMINATED, StepKernels
 from deepgait_warp.controller.touchdowns import TouchdownTracker
 from deepgait_warp.robot.kinematics import inverse_kinematics
-from deepgait_warp.frames import quat_to_matrix, rotate_xy_by_yaw, rpy_to_quat
+from deepgait_warp.frames import quat_to_matrix, rotate_xy_by_yaw, rpy_to_quat, world_to_base
 
 try:  # rsl-rl's abstract base; the env works without it too
     from rsl_rl.env import VecEnv
@@ -107,7 +107,7 @@ class ControllerEnv(VecEnv):
         else:
             s0 = self.physics.read_state()
             rel = s0.feet_w - s0.base_pos_w.unsqueeze(1)
-            self._stance_feet_b = torch.einsum("nji,nkj->nki", s0.base_rot_w, rel)[0].clone()
+            self._stance_feet_b = world_to_base(s0.base_rot_w, rel)[0].clone()
         self.touchdowns = TouchdownTracker(
             n, dev, dt_s=self.dt, episode_length_s=cfg.episode_length_s,
             window_s=cfg.metrics.touchdown_window_s, radius_m=cfg.metrics.foothold_radius_m,

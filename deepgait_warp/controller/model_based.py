@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import torch
 
 from deepgait_warp.config import bounds
-from deepgait_warp.frames import rpy_to_matrix
+from deepgait_warp.frames import rpy_to_matrix, world_to_base
 from deepgait_warp.robot.kinematics import inverse_kinematics
 
 
@@ -69,7 +69,7 @@ def swing_bump(s: torch.Tensor) -> torch.Tensor:
 
 def _in_frame(points_w: torch.Tensor, rot: torch.Tensor, origin: torch.Tensor) -> torch.Tensor:
     """World points (N, 4, 3) in the frame (rot (N, 3, 3) base -> world, origin (N, 3))."""
-    return torch.einsum("nji,nkj->nki", rot, points_w - origin.unsqueeze(1))
+    return world_to_base(rot, points_w - origin.unsqueeze(1))
 
 
 def _gather_phase(x: torch.Tensor, phase: torch.Tensor) -> torch.Tensor:

@@ -39,7 +39,7 @@ from deepgait_warp.controller.phase_plan import PhasePlan
 from deepgait_warp.controller.physics import SimPhysics
 from deepgait_warp.deployment.config import DeploymentConfig
 from deepgait_warp.deployment.outcomes import FELL, INFEASIBLE, REACHED, RUNNING, TIME_OUT
-from deepgait_warp.frames import matrix_to_rpy, rotate_xy_by_yaw, yaw_to_quat
+from deepgait_warp.frames import base_to_world, matrix_to_rpy, rotate_xy_by_yaw, yaw_to_quat
 from deepgait_warp.planner.actions import decode_actions, neutral_base
 from deepgait_warp.planner.config import PlannerEnvConfig
 from deepgait_warp.planner.observations import build_observations, state_vector
@@ -55,7 +55,7 @@ def measured_phase(state, rows: torch.Tensor, planned: PhaseBatch, foot_radius_m
     feet = state.feet_w[rows].clone()
     feet[..., 2] -= foot_radius_m
     return PhaseBatch(euler=matrix_to_rpy(rot), position=state.base_pos_w[rows].clone(),
-                      velocity=torch.einsum("nij,nj->ni", rot, state.lin_vel_b[rows]), feet=feet,
+                      velocity=base_to_world(rot, state.lin_vel_b[rows]), feet=feet,
                       contacts=planned.contacts.clone(), t_elapsed=planned.t_elapsed.clone(),
                       t_switch=planned.t_switch.clone())
 

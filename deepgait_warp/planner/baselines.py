@@ -30,10 +30,10 @@ from __future__ import annotations
 
 import torch
 
+from deepgait_warp.frames import base_to_world, rpy_to_matrix
 from deepgait_warp.planner.actions import action_dim, action_names, normalised_action, num_contact_logits
 from deepgait_warp.planner.config import ActionConfig
 from deepgait_warp.planner.episodes import FLAT_TOLERANCE_M
-from deepgait_warp.frames import rpy_to_matrix
 from deepgait_warp.robot.reach import start_stance_feet_xy
 
 # Legs in state order LF, RF, LH, RH; the crawl lifts LH, LF, RH, RF (the static walk's order).
@@ -102,7 +102,7 @@ def _yaw_frame_from_base(state: torch.Tensor, vectors_b: torch.Tensor) -> torch.
     pitch = torch.asin(g[:, 0].clamp(-1.0, 1.0))
     roll = torch.atan2(-g[:, 1], -g[:, 2])
     r_rp = rpy_to_matrix(torch.stack([roll, pitch, torch.zeros_like(roll)], -1))  # Ry(pitch) Rx(roll)
-    return torch.einsum("nij,nkj->nki", r_rp, vectors_b)
+    return base_to_world(r_rp, vectors_b)
 
 
 class HeightmapCrawl(ScriptedCrawl):

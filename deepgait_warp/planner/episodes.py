@@ -20,8 +20,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from deepgait_warp.frames import base_to_world, rpy_to_matrix
 from deepgait_warp.planner.config import ActionConfig, EpisodeConfig
-from deepgait_warp.frames import rpy_to_matrix
 from deepgait_warp.planner.state import PhaseBatch
 from deepgait_warp.planner.support import reach_box
 from deepgait_warp.robot.reach import start_stance_feet_xy
@@ -142,7 +142,7 @@ class EpisodeSampler:
         off = self._uniform((n, 4, 2), -half, half)
         stance_xy = start_stance_feet_xy(cfg.start_stance).float()
         local = torch.cat([stance_xy.unsqueeze(0) + off, torch.full((n, 4, 1), -h)], -1)
-        xy = start[:, None, :2] + torch.einsum("nij,nkj->nki", rot, local)[..., :2]
+        xy = start[:, None, :2] + base_to_world(rot, local)[..., :2]
         xy = self._snap_to_footholds(xy, start[:, 2])
         z, ok = self._foothold_ok(xy, start[:, 2])
         valid = ok.all(1)

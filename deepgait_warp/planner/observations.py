@@ -16,6 +16,7 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDict
 
+from deepgait_warp.frames import world_to_base
 from deepgait_warp.planner.state import PhaseBatch
 
 STATE_DIM = 29
@@ -26,11 +27,10 @@ def state_vector(phase: PhaseBatch, goal: torch.Tensor, phase_index: torch.Tenso
                  goal_clip_m: float) -> torch.Tensor:
     n = phase.num
     rot = phase.rotation()
-    rt = rot.transpose(1, 2)
     gravity = -rot[:, 2, :]                                   # R^T (0,0,-1)
-    vel_b = torch.einsum("nij,nj->ni", rt, phase.velocity)
-    feet_b = torch.einsum("nij,nkj->nki", rt, phase.feet - phase.position.unsqueeze(1)).reshape(n, 12)
-    to_goal = torch.einsum("nij,nj->ni", rt, goal - phase.position)
+    vel_b = world_to_base(rot, phase.velocity)
+    feet_b = world_to_base(rot, phase.feet - phase.position.unsqueeze(1)).reshape(n, 12)
+    to_goal = world_to_base(rot, goal - phase.position)
     dist = to_goal[:, :2].norm(dim=1)
     direction = to_goal[:, :2] / dist.clamp_min(1e-6).unsqueeze(1)
     dz = goal[:, 2] - (phase.feet[:, :, 2].mean(1))
