@@ -24,19 +24,18 @@ def _load(path: str) -> Any:
 @dataclass(frozen=True)
 class EnvSpec:
     name: str                    # command target and config-table name
-    summary: str
     env_class: str               # "module:Class"; built as Class(cfg, seed=seed)
     default_config: str          # "module:function": (terrain, **tables) -> config dataclass
-    train_config: str            # "module:function": (num_steps_per_env) -> rsl-rl train config
-    default_num_envs: int
-    default_steps_per_env: int
+    train_config: str            # "module:function": (num_steps_per_env=its default) -> rsl-rl train config
     has_sim_table: bool          # its config has a ``sim`` field, written as the run config's [sim]
 
     def make_config(self, terrain: str, **tables) -> Any:
         return _load(self.default_config)(terrain, **tables)
 
-    def make_train_config(self, num_steps_per_env: int) -> dict:
-        return _load(self.train_config)(num_steps_per_env=num_steps_per_env)
+    def make_train_config(self, num_steps_per_env: int | None = None) -> dict:
+        """The env's train config (its own rollout length unless ``num_steps_per_env`` is given)."""
+        make = _load(self.train_config)
+        return make() if num_steps_per_env is None else make(num_steps_per_env=num_steps_per_env)
 
     def make_env(self, cfg, seed: int = 0):
         return _load(self.env_class)(cfg, seed=seed)
@@ -47,14 +46,12 @@ class EnvSpec:
 
 
 ENVS: dict[str, EnvSpec] = {spec.name: spec for spec in (
-    EnvSpec("planner", "the Gait Planner MDP: support phases checked by the transition LP, no physics",
-            "deepgait_warp.planner.env:PlannerEnv", "deepgait_warp.planner.config:default_config",
-            "deepgait_warp.planner.policy:planner_train_cfg", default_num_envs=256, default_steps_per_env=16,
-            has_sim_table=False),
-    EnvSpec("controller", "the Gait Controller MDP: batched robots in physics tracking phase plans",
-            "deepgait_warp.controller.env:ControllerEnv", "deepgait_warp.controller.config:default_config",
-            "deepgait_warp.controller.policy:controller_train_cfg", default_num_envs=64, default_steps_per_env=24,
-            has_sim_table=True),
+    # The Gait Planner MDP: support phases checked by the transition LP, no physics.
+    EnvSpec("planner", "deepgait_warp.planner.env:PlannerEnv", "deepgait_warp.planner.config:default_config",
+            "deepgait_warp.planner.policy:planner_train_cfg", has_sim_table=False),
+    # The Gait Controller MDP: batched robots in physics tracking phase plans.
+    EnvSpec("controller", "deepgait_warp.controller.env:ControllerEnv", "deepgait_warp.controller.config:default_config",
+            "deepgait_warp.controller.policy:controller_train_cfg", has_sim_table=True),
 )}
 
 

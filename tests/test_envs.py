@@ -24,8 +24,8 @@ def test_every_registered_env_builds_and_steps(name):
     cfg = spec.make_config("flat_world", **tables)
     env = spec.make_env(cfg, seed=1)
     assert isinstance(env, spec.env_type) and env.num_envs == 3
-    train_cfg = spec.make_train_config(spec.default_steps_per_env)
-    assert train_cfg["num_steps_per_env"] == spec.default_steps_per_env
+    train_cfg = spec.make_train_config()
+    assert spec.make_train_config(7)["num_steps_per_env"] == 7 != train_cfg["num_steps_per_env"]
     obs = env.get_observations()
     for group in {g for groups in train_cfg["obs_groups"].values() for g in groups}:
         assert obs[group].shape[0] == 3 and bool(torch.isfinite(obs[group]).all())

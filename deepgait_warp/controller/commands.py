@@ -33,9 +33,14 @@ def _share(text: str) -> float:
     return value
 
 
-def _common(p, default_envs: int, train: bool = False) -> None:
+def _common(p, default_envs: int | None = None, train: bool = False) -> None:
+    """``default_envs``: this command's robot count when neither flag nor config sets one
+    (None: the config's default)."""
+    from deepgait_warp.controller.config import ControllerEnvConfig
+
+    shown = default_envs or ControllerEnvConfig().num_envs
     p.add_argument("--terrain", default=None, help="terrain scenario name (default flat_world)")
-    p.add_argument("--num-envs", type=int_at_least(1), default=None, help=f"parallel robots (default {default_envs})")
+    p.add_argument("--num-envs", type=int_at_least(1), default=None, help=f"parallel robots (default {shown})")
     p.add_argument("--device", default=None, choices=("cpu", "cuda"), help="simulation/learning device (default cpu)")
     p.add_argument("--seed", type=int_at_least(0), default=None if train else 0, help="random seed (default 0)")
     p.add_argument("--config", default=None, metavar="FILE.toml",
@@ -48,7 +53,7 @@ def _common(p, default_envs: int, train: bool = False) -> None:
 
 def register_train(train_subparsers) -> None:
     t = train_subparsers.add_parser("controller", help="train the gait controller with PPO (rsl-rl)")
-    _common(t, 64, train=True)
+    _common(t, train=True)
     t.add_argument("--iterations", type=int_at_least(1), default=None,
                    help="total PPO iterations of the run (a resumed run continues to this total); required "
                         "unless --config gives [run] iterations")
@@ -104,7 +109,7 @@ def register_eval(eval_subparsers) -> None:
 
 def register_bench(bench_subparsers) -> None:
     b = bench_subparsers.add_parser("controller", help="controller env overhead vs bare physics step time")
-    _common(b, 64)
+    _common(b)
     b.add_argument("--steps", type=int_at_least(1), default=100, help="timed steps (default 100)")
     b.add_argument("--json", action="store_true", help="print the figures as JSON")
     b.set_defaults(func=cmd_bench)
@@ -124,9 +129,11 @@ def env_config(args, table: dict | None = None):
         table = read_run_config(args.config, "controller", sim_table=True).env
     terrain = args.terrain or table.get("terrain", "flat_world")
     _check_terrain(terrain)
-    num_envs = args.num_envs or table.get("num_envs", args.default_num_envs)
     tables = {k: v for k, v in table.items() if k != "terrain"}
-    cfg = default_config(terrain, **{**tables, "num_envs": num_envs})
+    num_envs = args.num_envs or table.get("num_envs", args.default_num_envs)
+    if num_envs is not None:
+        tables["num_envs"] = num_envs
+    cfg = default_config(terrain, **tables)
     if args.device is not None:
         cfg = with_device(cfg, args.device)
     cfg = _with_plans(cfg, args)

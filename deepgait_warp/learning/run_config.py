@@ -133,13 +133,6 @@ def merge_ppo(defaults: dict, overrides: dict, where: str = "ppo") -> dict:
     return out
 
 
-def setting(flag_value, file: RunConfigFile, key: str, default):
-    """A [run] setting: the flag if given, else the file's value, else ``default``."""
-    if flag_value is not None:
-        return flag_value
-    return file.run.get(key, default)
-
-
 def comparable_settings(document: dict) -> dict:
     """What must not change when a run resumes: the document without its provenance and without
     the iteration total (a resumed run may go on to a larger one). Stored in the checkpoints'

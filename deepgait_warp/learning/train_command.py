@@ -33,7 +33,7 @@ def train_from_args(name: str, args, build_config: Callable[[dict, int], Any]) -
     if run_dir.exists() and not run_dir.is_dir():
         raise UserInputError(f"--run-dir: {str(run_dir)!r} is a file; expected a folder")
     cfg = build_config(file.env, seed)
-    ppo = merge_ppo(spec.make_train_config(spec.default_steps_per_env), file.ppo)
+    ppo = merge_ppo(spec.make_train_config(), file.ppo)
     if args.steps_per_env is not None:
         ppo["num_steps_per_env"] = args.steps_per_env
     env_table = to_dict(cfg)
