@@ -68,6 +68,11 @@ def test_kinematics_empty_is_exactly_the_kinematic_rows_having_no_solution():
     from deepgait_warp.feasibility.bench import random_lift_land_steps
 
     prev, nxt, mu = random_lift_land_steps(160, seed=19)
+    # half the cases with the base rolled and pitched by up to ±0.15 rad: the boxes turn with it
+    g = torch.Generator().manual_seed(4)
+    for phase in (prev, nxt):
+        angles = (torch.rand(80, 2, generator=g, dtype=torch.float64) * 2 - 1) * 0.15
+        phase.base_rotation[:80] = phase.base_rotation[:80] @ _roll_pitch(angles)
     empties = 0
     for mode in ("discrete", "continuous"):
         cfg = FeasibilityConfig(mode=mode)
@@ -82,3 +87,30 @@ def test_kinematics_empty_is_exactly_the_kinematic_rows_having_no_solution():
             assert bool(empty[i]) == (res.status == 2), (mode, i)
         empties += int(empty.sum())
     assert empties > 10  # the draw holds cases the box alone decides
+
+
+def _roll_pitch(angles: torch.Tensor) -> torch.Tensor:
+    """(N,3,3) R_y(pitch) R_x(roll) for angles (N,2) = (roll, pitch)."""
+    roll, pitch = angles.unbind(-1)
+    one, zero = torch.ones_like(roll), torch.zeros_like(roll)
+    rx = torch.stack([torch.stack([one, zero, zero], -1), torch.stack([zero, roll.cos(), -roll.sin()], -1),
+                      torch.stack([zero, roll.sin(), roll.cos()], -1)], -2)
+    ry = torch.stack([torch.stack([pitch.cos(), zero, pitch.sin()], -1), torch.stack([zero, one, zero], -1),
+                      torch.stack([-pitch.sin(), zero, pitch.cos()], -1)], -2)
+    return ry @ rx
+
+
+def test_the_com_box_turns_with_a_pitched_base():
+    """Stairs down: the front feet 0.25 m lower than the hind feet. With a level base no height
+    suits all four feet's boxes; pitched nose-down by 0.18 rad, as the legs then are, the same
+    stance stands."""
+    from test_feasibility_physics import ALL, phase
+
+    feet = [[0.45, 0.25, -0.25], [0.45, -0.25, -0.25], [-0.45, 0.25, 0.0], [-0.45, -0.25, 0.0]]
+    level = phase([0, 0, 0.35], ALL, 0.5, 0.5, feet=feet)
+    pitched = SupportPhase.from_rpy([0, 0.18, 0], [0, 0, 0.35], [0, 0, 0], feet, ALL, 0.5, 0.5)
+    for height in (0.35, 0.40, 0.45, 0.50):  # nor does standing taller with the base level
+        other = phase([0, 0, height], ALL, 0.5, 0.5, feet=feet)
+        assert check_transitions(other, other, 0.7).status.tolist() == [INFEASIBLE]
+    assert check_transitions(level, level, 0.7).status.tolist() == [INFEASIBLE]
+    assert check_transitions(pitched, pitched, 0.7).status.tolist() == [FEASIBLE]

@@ -164,7 +164,10 @@ def test_planner_imports_no_simulator():
 def test_neutral_base_is_balanced_and_reachable(stance):
     """From 4 feet, stay or lift any one foot with zero offsets: the neutral base passes the static
     check. From the wide default stance a lift can need a CoM shift beyond the LP's (inscribed,
-    conservative) CoM box: rare, and then the reach rows refuse it, never the balance."""
+    conservative) CoM box of all four feet (the lifting foot carries the base until it lifts):
+    rare, and then the neutral base keeps every foot in reach and gives up balance margin, but
+    never leaves the support polygon."""
+    from deepgait_warp.planner.support import support_margin_m
     from deepgait_warp.planner import static_check as sc
 
     n = 256
@@ -175,8 +178,8 @@ def test_neutral_base_is_balanced_and_reachable(stance):
         prop, _ = decode_actions(a, env.phase, env.view.height_at, env.cfg.action)
         bad = sc.static_check(env.phase, prop) != FEASIBLE
         failures += int(bad.sum())
-        assert bool(sc._inside_support(prop.position[bad, :2], prop.feet[bad, :, :2], prop.contacts[bad]).all())
-        assert not bool(sc._reach_ok(prop, prop.contacts)[bad].any())
+        assert bool(sc._reach_ok(prop, prop.contacts)[bad].all())
+        assert bool((support_margin_m(prop.position[bad, :2], prop.feet[bad, :, :2], prop.contacts[bad]) > 0).all())
     assert failures == 0 if stance == "hfe" else failures <= 0.01 * 5 * n
 
 

@@ -100,7 +100,8 @@ def test_starts_on_stairs_can_stand_still(mode):
     # With the feet on two or three treads, the nominal height above their mean lies beyond the
     # lowest foot's reach: such starts could not even stand still (measured: 5 of the 14 failed
     # Temple-Ascent episodes of the shipped policy ended on their first proposal). The sampler
-    # clamps the base into every foot's reach in z and redraws starts that cannot stand still.
+    # clamps the base into every foot's reach (in the base frame, tilted with the feet) and redraws
+    # starts that cannot stand still.
     from deepgait_warp.planner.support import reach_box
 
     env = PlannerEnv(default_config("temple_ascent", num_envs=256, seed=0, feasibility=mode,
@@ -108,8 +109,13 @@ def test_starts_on_stairs_can_stand_still(mode):
     ph = env.phase
     spread = ph.feet[..., 2].amax(1) - ph.feet[..., 2].amin(1)
     assert (spread > 0.2).any()                       # stances across two risers are in the sample
-    lower, upper = reach_box(ph.feet, ph.contacts, ph.euler[:, 2])
-    assert ((ph.position[:, 2] >= lower[:, 2]) & (ph.position[:, 2] <= upper[:, 2])).all()
+    lower, upper = reach_box(ph.feet, ph.contacts, ph.rotation())
+    base_height = torch.einsum("nj,nj->n", ph.rotation()[:, :, 2], ph.position)  # (Rᵀ·p)_z
+    assert ((base_height >= lower[:, 2] - 1e-5) & (base_height <= upper[:, 2] + 1e-5)).all()
+    # the base tilts with the feet: nose up where the front feet stand higher
+    front_minus_hind = ph.feet[:, :2, 2].mean(1) - ph.feet[:, 2:, 2].mean(1)
+    steep = front_minus_hind.abs() > 0.1
+    assert steep.any() and (torch.sign(ph.euler[steep, 1]) == -torch.sign(front_minus_hind[steep])).all()
     assert (env.transition(ph, ph) == 0).all()
 
 

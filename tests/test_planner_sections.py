@@ -215,7 +215,7 @@ def test_evaluation_keeps_the_default_phase_budget_whatever_the_training_used():
 
 
 def _crawl_obs(gap_x_m=None):
-    """One robot, level, LF lifted, goal straight ahead; the ground 0.5 m under the base, with a
+    """One robot, level, in the crawl's own stance, LF lifted, goal straight ahead; the ground 0.5 m under the base, with a
     gap (ground 1 m under the base) over base-frame x in gap_x_m."""
     from tensordict import TensorDict
 
@@ -223,7 +223,7 @@ def _crawl_obs(gap_x_m=None):
 
     state = torch.zeros(1, 29)
     state[0, 0:3] = torch.tensor([0.0, 0.0, -1.0])  # gravity in the base frame
-    feet = torch.cat([start_stance_feet_xy("default").float(), torch.full((4, 1), -0.5)], -1)
+    feet = torch.cat([start_stance_feet_xy("reach").float(), torch.full((4, 1), -0.5)], -1)
     state[0, 6:18] = feet.reshape(12)
     state[0, 18:22] = torch.tensor([0.0, 1.0, 1.0, 1.0])  # LF in the air
     state[0, 24:26] = torch.tensor([1.0, 0.0])

@@ -141,6 +141,7 @@ def evaluate_deployment(planner_policy, terrain_name: str, section_choice: str |
     episode distribution (goals 1-2 m from the start), else a section name or "all".
     ``recorders`` (hierarchy -> recorder) watch the first row only; they come back in
     ``result["recorders"]``."""
+    from deepgait_warp.planner.baselines import baseline_env_config
     from deepgait_warp.planner.config import load_env_terrain
     from deepgait_warp.planner.evaluate import env_config_for, training_seed
     from deepgait_warp.planner.sections import phase_budget, select_sections
@@ -161,10 +162,11 @@ def evaluate_deployment(planner_policy, terrain_name: str, section_choice: str |
                                                                     ep.success_radius_m)
         for pname in planners:
             planner = planner_for(pname, planner_policy, cfg.action, budget, ep.gap_depth_m)
+            planner_cfg = cfg if pname == "policy" else baseline_env_config(cfg)
             for cname, controller in built.items():
                 first = not rows
                 label = f"{'all episodes' if section is None else section.name} / {pname} / {cname}"
-                row = run_row(planner, controller, cfg, view, section, budget, seed, deploy_cfg, controller_cfg,
+                row = run_row(planner, controller, planner_cfg, view, section, budget, seed, deploy_cfg, controller_cfg,
                               recorders=recorders if first else (), label=label)
                 if first:
                     attached = row.pop("_recorders", [])

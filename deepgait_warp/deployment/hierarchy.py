@@ -39,11 +39,12 @@ from deepgait_warp.controller.phase_plan import PhasePlan
 from deepgait_warp.controller.physics import SimPhysics
 from deepgait_warp.deployment.config import DeploymentConfig
 from deepgait_warp.deployment.outcomes import FELL, INFEASIBLE, REACHED, RUNNING, TIME_OUT
-from deepgait_warp.frames import base_to_world, matrix_to_rpy, rotate_xy_by_yaw, yaw_to_quat
+from deepgait_warp.frames import base_to_world, matrix_to_rpy, rotate_xy_by_yaw, rpy_to_matrix, yaw_to_quat
 from deepgait_warp.planner.actions import decode_actions, neutral_base
 from deepgait_warp.planner.config import PlannerEnvConfig
 from deepgait_warp.planner.observations import build_observations, state_vector
 from deepgait_warp.planner.state import PhaseBatch
+from deepgait_warp.planner.support import ground_tilt
 from deepgait_warp.robot.kinematics import inverse_kinematics
 from deepgait_warp.transition_status import FEASIBLE
 
@@ -287,12 +288,15 @@ class Hierarchy:
             accepted = self._retry(now, timed, actions.to(self.device).float(), proposal, accepted, rows)
 
         # Rejected: an all-feet stance on the measured feet, at rest, the base moving to the planner's
-        # neutral base of that stance (balanced, inside every foot's reach), level, same heading.
+        # neutral base of that stance (balanced, inside every foot's reach), same heading, tilted as
+        # the planner's decoding tilts a base (level, or with the ground).
         half = torch.full_like(now.t_elapsed, 0.5 * cfg.fallback_stance_s)
         four = torch.ones_like(now.contacts)
-        neutral_xy, neutral_z = neutral_base(now.feet, four, now.yaw)
         euler = torch.zeros_like(now.euler)
         euler[:, 2] = now.yaw
+        if pcfg.action.attitude_reference == "ground":
+            euler[:, 0], euler[:, 1] = ground_tilt(now.feet, now.yaw, self.view.height_at)
+        neutral_xy, neutral_z = neutral_base(now.feet, four, rpy_to_matrix(euler))
         fallback = PhaseBatch(euler=euler, position=torch.cat([neutral_xy, neutral_z.unsqueeze(1)], 1),
                               velocity=torch.zeros_like(now.velocity), feet=now.feet, contacts=four,
                               t_elapsed=half, t_switch=half)

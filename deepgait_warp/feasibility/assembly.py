@@ -8,7 +8,7 @@ out as the dense matrices proxsuite takes (LPBatch), only for the cases that nee
 Rows (all cases of a batch have the same sizes):
 
     equality    W_k x − G_k λ_k = −w0_k              6 per wrench point
-    inequality  l ≤ h·c(x) ≤ u                          3 per kinematic point (heading-frame box)
+    inequality  l ≤ a·c(x) ≤ u                          3 per kinematic point (box in the base frame)
                 −a ≤ c̈(x) ≤ a                            3 per acceleration point (if enabled)
     box         0 ≤ λ ≤ upper,  |x| ≤ 10 m              proxsuite box constraints
 
@@ -24,7 +24,7 @@ import torch
 
 from deepgait_warp.feasibility import bezier, cones
 from deepgait_warp.feasibility.config import FeasibilityConfig
-from deepgait_warp.frames import heading_axes
+from deepgait_warp.frames import world_to_base
 from deepgait_warp.phases import SupportPhase
 from deepgait_warp.robot.reach import DEFAULT_REACH
 
@@ -50,6 +50,7 @@ class Transition:
     feet: tuple  # per stance (old, common, new): (N,4,3)
     contacts: tuple  # per stance: (N,4) bool
     yaw: tuple  # per stance: (N,)
+    rotation: tuple  # per stance: (N,3,3) base rotation (world from base) of its phase
     mu: torch.Tensor  # (N,)
 
     def select(self, index: torch.Tensor) -> "Transition":
@@ -57,7 +58,7 @@ class Transition:
         pick = lambda t: t[index]  # noqa: E731
         return Transition(pick(self.origin), pick(self.points), pick(self.duration_s), pick(self.s_switch),
                           tuple(map(pick, self.feet)), tuple(map(pick, self.contacts)), tuple(map(pick, self.yaw)),
-                          pick(self.mu))
+                          tuple(map(pick, self.rotation)), pick(self.mu))
 
 
 def com_of(phase: SupportPhase, offset_base_m) -> torch.Tensor:
@@ -77,15 +78,18 @@ def make_transition(prev: SupportPhase, nxt: SupportPhase, mu: torch.Tensor, cfg
     return Transition(
         origin=c0, points=points, duration_s=safe_T, s_switch=(prev.t_switch / safe_T).clamp(0.0, 1.0),
         feet=(feet_old, feet_old, feet_new), contacts=(prev.contacts, common, nxt.contacts),
-        yaw=(prev.yaw(), prev.yaw(), nxt.yaw()), mu=mu,
+        yaw=(prev.yaw(), prev.yaw(), nxt.yaw()),
+        rotation=(prev.base_rotation, prev.base_rotation, nxt.base_rotation), mu=mu,
     )
 
 
 def stance_box(tr: Transition, stance: int):
-    """(lower, upper) (N,3) of h·c in the stance's heading frame: the intersection over its feet."""
+    """(lower, upper, axes): the box lower ≤ a·c ≤ upper (N,3) of the CoM, a the rows of ``axes``
+    (N,3,3), the phase's base axes in world coordinates: the box turns with the base, its roll and
+    pitch included, as the legs do. The intersection over the stance feet of their CoM boxes."""
     lo_rel, hi_rel = DEFAULT_REACH.com_box_rel_foot()  # (4,3) each
-    axes = heading_axes(tr.yaw[stance])
-    foot_h = torch.einsum("nij,nfj->nfi", axes, tr.feet[stance])  # (N,4,3)
+    axes = tr.rotation[stance].transpose(1, 2)
+    foot_h = world_to_base(tr.rotation[stance], tr.feet[stance])  # (N,4,3)
     act = tr.contacts[stance][..., None]
     inf = torch.tensor(float("inf"), dtype=foot_h.dtype)
     lower = torch.where(act, foot_h + lo_rel.to(foot_h), -inf).amax(1)
@@ -192,8 +196,8 @@ class LPBlocks:
     rows: torch.Tensor  # (N,R,3) kinematic and acceleration rows on x
     rows_lo: torch.Tensor  # (N,R)
     rows_hi: torch.Tensor  # (N,R)
-    # The kinematic rows folded per stance (OLD, NEW): axes_s·x ∈ [kin_lo_s, kin_hi_s] (heading
-    # frame of the stance; ±inf where no row bounds x; lo = +inf, hi = −inf where a row that
+    # The kinematic rows folded per stance (OLD, NEW): axes_s·x ∈ [kin_lo_s, kin_hi_s] (base
+    # frame of the stance's phase; ±inf where no row bounds x; lo = +inf, hi = −inf where a row that
     # does not depend on x is violated).
     kin_axes: torch.Tensor  # (N,2,3,3)
     kin_lo: torch.Tensor  # (N,2,3)
@@ -219,28 +223,31 @@ class LPBlocks:
     def kinematics_empty(self, tol_m: float = 1e-9) -> torch.Tensor:
         """(N,) bool: no free point x satisfies the kinematic rows alone, so the LP is INFEASIBLE.
 
-        Each stance's rows are one box in its heading frame (they are the box's axes scaled by
-        α ≥ 0; a row that does not depend on x either holds or empties the box); two boxes share
-        the vertical axis, so they are disjoint iff their z ranges are, or
-        their xy rectangles are (separating-axis test on the four edge normals). Exact, with
-        ``tol_m`` of slack towards "not empty"; the proof is the pair of disjoint intervals.
+        Each stance's rows are one box in its base frame (they are the box's axes scaled by
+        α ≥ 0; a row that does not depend on x either holds or empties the box). Two bounded
+        boxes are disjoint iff a separating axis exists among their 3 + 3 face normals and the
+        9 cross products of their edges (the separating-axis test for oriented boxes). Exact,
+        with ``tol_m`` of slack towards "not empty"; the proof is the pair of disjoint intervals.
+        A box with an unbounded side is left to the LP.
         """
-        lo, hi, axes = self.kin_lo, self.kin_hi, self.kin_axes
+        lo, hi, axes = self.kin_lo, self.kin_hi, self.kin_axes  # (N,2,3), (N,2,3), (N,2,3 rows,3)
         empty = (lo > hi + tol_m).flatten(1).any(1)
-        empty |= torch.maximum(lo[:, 0, 2], lo[:, 1, 2]) > torch.minimum(hi[:, 0, 2], hi[:, 1, 2]) + tol_m
-        bounded = torch.isfinite(lo[..., :2]).all(-1).all(-1) & torch.isfinite(hi[..., :2]).all(-1).all(-1)
+        bounded = torch.isfinite(lo).flatten(1).all(1) & torch.isfinite(hi).flatten(1).all(1) & ~empty
         if bool(bounded.any()):
-            zero = torch.zeros_like(lo[..., :2])
-            centre_h = torch.where(bounded[:, None, None], (lo[..., :2] + hi[..., :2]) / 2, zero)  # (N,2,2)
-            half = torch.where(bounded[:, None, None], (hi[..., :2] - lo[..., :2]).clamp_min(0) / 2, zero)
-            uv = axes[:, :, :2, :2]  # (N,2,2 axes,2 xy): the stances' u and v in world xy
-            centre = torch.einsum("nsa,nsax->nsx", centre_h, uv)  # world xy
-            normals = uv.reshape(-1, 4, 2)  # u_old, v_old, u_new, v_new
-            # radius of each rectangle projected on each normal: Σ half_a |normal·axis_a|
-            dots = torch.einsum("nkx,nsax->nksa", normals, uv).abs()  # (N,4 normals,2 stances,2 axes)
-            radius = (dots * half[:, None]).sum(-1)  # (N,4,2)
+            zero = torch.zeros_like(lo)
+            centre_box = torch.where(bounded[:, None, None], (lo + hi) / 2, zero)  # in each box's axes
+            half = torch.where(bounded[:, None, None], (hi - lo).clamp_min(0) / 2, zero)
+            centre = torch.einsum("nsa,nsax->nsx", centre_box, axes)  # world
+            crosses = torch.cross(axes[:, 0, :, None, :].expand(-1, 3, 3, 3),
+                                  axes[:, 1, None, :, :].expand(-1, 3, 3, 3), dim=-1).reshape(-1, 9, 3)
+            normals = torch.cat([axes[:, 0], axes[:, 1], crosses], 1)  # (N,15,3)
+            length = normals.norm(dim=-1)
+            usable = length > 1e-9  # parallel edges give no axis of their own
+            normals = normals / length.clamp_min(1e-9)[..., None]
+            dots = torch.einsum("nkx,nsax->nksa", normals, axes).abs()  # (N,15,2 boxes,3 axes)
+            radius = (dots * half[:, None]).sum(-1).sum(-1)  # (N,15): both boxes' projected radii
             gap = torch.einsum("nkx,nx->nk", normals, centre[:, 0] - centre[:, 1]).abs()
-            empty |= bounded & (gap > radius.sum(-1) + tol_m).any(1)
+            empty |= bounded & (usable & (gap > radius + tol_m)).any(1)
         return empty
 
     def residual(self, x: torch.Tensor, lam: torch.Tensor, index: torch.Tensor | None = None):
@@ -389,7 +396,7 @@ def build_blocks(tr: Transition, cfg: FeasibilityConfig) -> LPBlocks:
         broken = (~free & ((lo_rel > _CONSTANT_ROW_TOL_M) | (hi_rel < -_CONSTANT_ROW_TOL_M))).any(1)
         kin_lo.append(torch.where(broken, inf, torch.where(free, lo_rel / safe, -inf).amax(1)))
         kin_hi.append(torch.where(broken, -inf, torch.where(free, hi_rel / safe, inf).amin(1)))
-        kin_axes.append(boxes[st][2] if st in boxes else heading_axes(tr.yaw[st]))
+        kin_axes.append(boxes[st][2] if st in boxes else tr.rotation[st].transpose(1, 2))
     return LPBlocks(W, w0, G, lam_upper, tuple(gens[st].shape[-1] for st in w_stance),
                     torch.cat(rows, 1), torch.cat(lows, 1), torch.cat(ups, 1),
                     torch.stack(kin_axes, 1), torch.stack(kin_lo, 1), torch.stack(kin_hi, 1), tuple(w_stance),

@@ -10,7 +10,8 @@ Layout of one action row (K = 5 contact logits, 7 with ``allow_two_contact``)::
                                     (proposed base yaw frame)
     [K+10]      base dyaw           change of heading
     [K+11]      base height         offset from the middle of the stance feet's reach range in z
-    [K+12:K+14] roll, pitch         absolute, of the proposed phase
+    [K+12:K+14] roll, pitch         of the proposed phase, about the mean slope of the ground under
+                                    its feet (``attitude_reference`` "ground"; "level": absolute)
     [K+14:K+17] base velocity       x, y, z in the proposed base yaw frame
     [K+17:K+19] t_elapsed, t_switch of the proposed phase
 
@@ -19,8 +20,9 @@ Every number except the logits is clipped to [-1, 1] and mapped affinely onto it
 there, not in the current phase) move; their height is read from the terrain raster. Stance feet
 and feet that stay in the air keep their positions, so a stance foot never slides. Placing the
 base relative to ``neutral_base`` (inside its own support polygon, as central in the legs' reach
-as balance allows) makes the zero offset a statically balanced, reachable phase: the policy
-explores around feasibility instead of having to find it.
+as balance allows) and tilting it with the ground makes the zero offset a statically balanced,
+reachable phase, on stairs too: the policy explores around feasibility instead of having to find
+it.
 """
 
 from __future__ import annotations
@@ -30,9 +32,9 @@ from typing import Callable
 import torch
 
 from deepgait_warp.planner.config import ActionConfig
-from deepgait_warp.frames import rotate_xy_by_yaw, wrap_angle
+from deepgait_warp.frames import base_to_world, rotate_xy_by_yaw, rpy_to_matrix, world_to_base, wrap_angle
 from deepgait_warp.planner.state import PhaseBatch
-from deepgait_warp.planner.support import inside_support, reach_box
+from deepgait_warp.planner.support import base_point_at, ground_tilt, inside_support, reach_box, support_margin_m
 
 # Rows: 4 feet, swing LF, swing RF, swing LH, swing RH, (trot: swing LF+RH, swing RF+LH).
 CONTACT_TABLE = torch.tensor(
@@ -111,8 +113,8 @@ def decode_actions(
     offset = torch.stack([_affine(u[:, 8], cfg.base_offset_x_range_m), _affine(u[:, 9], cfg.base_offset_y_range_m)], -1)
     dyaw = _affine(u[:, 10], cfg.base_dyaw_range_rad)
     height = _affine(u[:, 11], cfg.base_height_range_m)
-    roll = u[:, 12] * cfg.roll_pitch_max_rad
-    pitch = u[:, 13] * cfg.roll_pitch_max_rad
+    d_roll = u[:, 12] * cfg.roll_pitch_max_rad
+    d_pitch = u[:, 13] * cfg.roll_pitch_max_rad
     vel_local = torch.stack(
         [_affine(u[:, 14], cfg.velocity_x_range_m_s), _affine(u[:, 15], cfg.velocity_y_range_m_s)], -1
     )
@@ -128,13 +130,21 @@ def decode_actions(
     target = torch.cat([target_xy, target_z.unsqueeze(-1)], -1)
     feet = torch.where(landing.unsqueeze(-1), target, current.feet)
 
-    base_xy, base_z = neutral_base(feet, contacts, new_yaw)
+    if cfg.attitude_reference == "ground":
+        tilt_roll, tilt_pitch = ground_tilt(feet, new_yaw, height_at)
+        roll, pitch = tilt_roll + d_roll, tilt_pitch + d_pitch
+    else:
+        roll, pitch = d_roll, d_pitch
+    euler = torch.stack([roll, pitch, new_yaw], -1)
+
+    reach_contacts = contacts | current.contacts if cfg.neutral_base_reach == "both_phases" else contacts
+    base_xy, base_z = neutral_base(feet, contacts, rpy_to_matrix(euler), reach_contacts=reach_contacts)
     new_xy = base_xy + rotate_xy_by_yaw(offset, new_yaw)
     position = torch.cat([new_xy, (base_z + height).unsqueeze(-1)], -1)
     velocity = torch.cat([rotate_xy_by_yaw(vel_local, new_yaw), vel_z.unsqueeze(-1)], -1)
 
     proposal = PhaseBatch(
-        euler=torch.stack([roll, pitch, new_yaw], -1),
+        euler=euler,
         position=position,
         velocity=velocity,
         feet=feet,
@@ -145,27 +155,73 @@ def decode_actions(
     return proposal, {"config_index": config_index, "landing": landing, "lifting": lifting}
 
 
-def neutral_base(feet: torch.Tensor, contacts: torch.Tensor, yaw: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """The base position the zero offset means: xy on the segment from the centroid of the stance
-    feet c towards the centre b of their leg-reach box, c + λ(b − c) with the largest λ in
-    {1, 0.75, 0.5, 0.25, 0} that keeps it 3 cm inside the support polygon (λ = 0 below 3 feet);
-    z at the middle of the reach box's height range (the mean stance height + 0.43 m on flat
-    ground)."""
+def neutral_base(feet: torch.Tensor, contacts: torch.Tensor, rotation: torch.Tensor,
+                 reach_contacts: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """The base position the zero offset means, for the base attitude ``rotation`` (N,3,3).
+
+    Its reach box is that of the ``reach_contacts`` feet (default: the stance feet; the decoding
+    passes the feet of both phases, because a lifting foot carries the base until it lifts). xy:
+    on the segment from the centroid c of the stance feet towards the centre b of that box (base
+    frame, so tilted with the base), c + λ(b − c) with the largest λ in {1, 0.75, 0.5, 0.25} that
+    lies inside the box and 3 cm inside the support polygon; where none does, the point of a 7×7
+    grid over the box deepest inside the polygon; c where no grid point is inside it or below 3
+    stance feet. z: where the point's base-frame height is the middle of the box's height range
+    (the mean stance height + 0.43 m on flat ground with a level base)."""
     w = contacts.float()
     w = torch.where(w.sum(1, keepdim=True) > 0, w, torch.ones_like(w))
     mask = w > 0
     centroid = (feet * w.unsqueeze(-1)).sum(1) / w.sum(1, keepdim=True)
-    lower, upper = reach_box(feet, mask, yaw)
-    centre_local = torch.where(lower <= upper, 0.5 * (lower + upper), torch.zeros_like(lower))
-    centre_xy = rotate_xy_by_yaw(centre_local[:, :2], yaw)
+    lower, upper = reach_box(feet, mask if reach_contacts is None else reach_contacts, rotation)
     ok_box = (lower[:, :2] <= upper[:, :2]).all(1)
+    centre_base = torch.where(lower <= upper, 0.5 * (lower + upper), torch.zeros_like(lower))
+    centre_xy = base_to_world(rotation.to(feet), centre_base)[:, :2]
     base_xy = centroid[:, :2]
+    found = torch.zeros_like(ok_box)
     for lam in (0.25, 0.5, 0.75, 1.0):
         cand = centroid[:, :2] + lam * (centre_xy - centroid[:, :2])
-        good = ok_box & inside_support(cand, feet[..., :2], mask, 0.03)
+        good = ok_box & inside_support(cand, feet[..., :2], mask, 0.03) & _inside_box_xy(cand, centre_base[:, 2], rotation, lower, upper)
         base_xy = torch.where(good.unsqueeze(-1), cand, base_xy)
-    z_mid = torch.where(lower[:, 2] <= upper[:, 2], centre_local[:, 2], centroid[:, 2] + 0.43)
+        found |= good
+    fallback = ~found & ok_box & (mask.sum(1) >= 3)
+    if bool(fallback.any()):
+        base_xy[fallback] = _most_stable_in_box(feet[fallback], mask[fallback], rotation[fallback].to(feet),
+                                                lower[fallback], upper[fallback], centroid[fallback, :2])
+    z_mid = torch.where(lower[:, 2] <= upper[:, 2], base_point_at(base_xy, centre_base[:, 2], rotation),
+                        centroid[:, 2] + 0.43)
     return base_xy, z_mid
+
+
+_GRID = torch.linspace(0.0, 1.0, 7)
+
+
+def _inside_box_xy(xy, box_z, rotation, lower, upper):
+    """(N,) the base at world ``xy`` (N,2), at base-frame height ``box_z``, lies inside the reach
+    box's xy faces (base frame)."""
+    rot = rotation.to(xy)
+    point = torch.cat([xy, base_point_at(xy, box_z, rot)[:, None]], -1)
+    local = world_to_base(rot, point)[:, :2]
+    return ((local >= lower[:, :2] - 1e-6) & (local <= upper[:, :2] + 1e-6)).all(1)
+
+
+def _most_stable_in_box(feet, mask, rotation, lower, upper, centroid_xy):
+    """(M,2) world xy: of a 7×7 grid over the reach box's xy (base frame, 1 cm inside its faces,
+    at the box's mid height), the point deepest inside the support polygon; the centroid where
+    no grid point lies inside it."""
+    m = feet.shape[0]
+    lo, hi = lower[:, :2] + 0.01, upper[:, :2] - 0.01
+    hi = torch.maximum(lo, hi)
+    g = _GRID.to(feet)
+    u = lo[:, None, None, 0] + (hi - lo)[:, None, None, 0] * g[None, :, None]
+    v = lo[:, None, None, 1] + (hi - lo)[:, None, None, 1] * g[None, None, :]
+    z = 0.5 * (lower[:, 2] + upper[:, 2])
+    pts = torch.stack(torch.broadcast_tensors(u, v, z[:, None, None]), -1).reshape(m, -1, 3)  # base frame
+    k = pts.shape[1]
+    world_xy = base_to_world(rotation, pts)[..., :2]
+    margin = support_margin_m(world_xy.reshape(-1, 2), feet[..., :2].repeat_interleave(k, 0),
+                              mask.repeat_interleave(k, 0)).view(m, k)
+    best = margin.argmax(1)
+    chosen = world_xy[torch.arange(m), best]
+    return torch.where((margin.amax(1) > 0)[:, None], chosen, centroid_xy)
 
 
 def encode_example(cfg: ActionConfig, config_index: int = 0, n: int = 1, **values: float) -> torch.Tensor:

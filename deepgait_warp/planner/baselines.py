@@ -16,9 +16,13 @@ actions go through the same decoding (``planner/actions.py``) and the same trans
   terrain-aware planner.
 * ``HeightmapCrawl``: the same lift order, with each landing searched on the observed heightmap
   (the model-based baseline). Its nominal foothold keeps the stance's shape: the foot's place in
-  the robot's default stance around the base, ``LEAD_M`` ahead towards the goal (a crawl that
-  steps a fixed length from each foot's last position stretches or squeezes its stance out of
-  the legs' boxes once one foot has to shorten a step). Among the steps of a 4 cm grid within the
+  the "reach" stance (the centres of the legs' reach boxes), laid on the ground plane the base
+  is tilted to and centred on the current feet, ``LEAD_M`` ahead towards the goal. Keeping the
+  shape matters: a crawl that steps a fixed length from each foot's last position stretches or
+  squeezes its stance out of the legs' boxes once one foot has to shorten a step; one that places
+  feet relative to the base narrows its stance, because the base stands shifted towards the
+  support triangle whenever a foot is about to land; and on stairs a stance laid out level,
+  not along the slope, leaves the hind feet behind. Among the steps of a 4 cm grid within the
   action's step ranges it takes the one nearest that foothold whose cell and its eight
   neighbours are flat (within ``FLAT_TOLERANCE_M``, the start sampler's rule), not over a gap
   (ground no more than ``gap_depth_m`` below the foot's current ground) and no more than
@@ -44,8 +48,9 @@ CRAWL_STEP_M = 0.25
 # and the largest rise onto a foothold it accepts.
 SEARCH_PITCH_M = 0.04
 MAX_STEP_UP_M = 0.2
-# How far ahead of its default-stance place (towards the goal) the heightmap crawl sets a foot down.
-LEAD_M = 0.12
+# How far ahead of its stance place (towards the goal) the heightmap crawl sets a foot down: about
+# the stride of one crawl cycle (docs/planner.md, "Heightmap crawl").
+LEAD_M = 0.18
 
 
 def zero_actions(action_cfg: ActionConfig):
@@ -113,15 +118,20 @@ class HeightmapCrawl(ScriptedCrawl):
         xs = torch.arange(action_cfg.foot_step_x_range_m[0], action_cfg.foot_step_x_range_m[1] + 1e-6, SEARCH_PITCH_M)
         ys = torch.arange(action_cfg.foot_step_y_range_m[0], action_cfg.foot_step_y_range_m[1] + 1e-6, SEARCH_PITCH_M)
         self.candidates = torch.cartesian_prod(xs, ys)  # (C,2) steps in the base yaw frame
-        self.stance_xy = start_stance_feet_xy("default").float()  # (4,2) feet around the base
+        stance = start_stance_feet_xy("reach").float()
+        self.stance_offsets = stance - stance.mean(0)  # (4,2) feet around their centroid
 
     def landing_steps(self, obs, leg: int, nominal_xy: torch.Tensor) -> torch.Tensor:
         hmap = obs["heightmap"][:, 0]  # (N,S,S) ground minus base height, i along x, j along y
         n, size = hmap.shape[0], hmap.shape[-1]
-        feet_y = _yaw_frame_from_base(obs["state"], obs["state"][:, 6:18].reshape(n, 4, 3))
+        state = obs["state"]
+        feet_y = _yaw_frame_from_base(state, state[:, 6:18].reshape(n, 4, 3))
         foot = feet_y[:, leg]  # (N,3) relative to the base, yaw frame
-        goal_dir = obs["state"][:, 24:26]
-        nominal_xy = self.stance_xy[leg] + LEAD_M * goal_dir - foot[:, :2]  # the step there
+        goal_dir = state[:, 24:26]
+        # the foot's stance place on the plane the base is tilted to (base-frame offset, z = 0)
+        offset_b = torch.cat([self.stance_offsets[leg].expand(n, 2) + LEAD_M * goal_dir, torch.zeros(n, 1)], -1)
+        place = feet_y[..., :2].mean(1) + _yaw_frame_from_base(state, offset_b[:, None])[:, 0, :2]
+        nominal_xy = place - foot[:, :2]  # the step there
         target = foot[:, None, :2] + self.candidates[None]  # (N,C,2)
         centre = (size - 1) / 2
         idx = torch.round(target / self.res + centre).long()  # (N,C,2) map cells
@@ -141,6 +151,18 @@ class HeightmapCrawl(ScriptedCrawl):
         chosen = self.candidates[best]
         return torch.where(torch.isfinite(miss.min(1).values)[:, None], chosen, nominal_xy.clamp(
             self.candidates.amin(0), self.candidates.amax(0)))
+
+
+def baseline_env_config(cfg):
+    """The env config the baselines run in: ``cfg`` (a PlannerEnvConfig: the same terrain, starts
+    and goals as the policy's) with the current decoding of base attitude and neutral base. They
+    were designed for it, whatever decoding an older policy was trained with."""
+    import dataclasses
+
+    default = ActionConfig()
+    action = dataclasses.replace(cfg.action, attitude_reference=default.attitude_reference,
+                                 neutral_base_reach=default.neutral_base_reach)
+    return dataclasses.replace(cfg, action=action)
 
 
 def baseline_policies(action_cfg: ActionConfig, max_phases: int, gap_depth_m: float) -> dict[str, object]:

@@ -213,9 +213,10 @@ def _cmd_eval_course(args) -> int:
         cfg = dataclasses.replace(cfg, episode=dataclasses.replace(cfg.episode, start_region="start", goal_region=""))
         result = run_courses(policy, cfg, spacing)
         if not args.no_baselines:  # the same courses (same seed, starts and waypoints)
-            from deepgait_warp.planner.baselines import baseline_policies
+            from deepgait_warp.planner.baselines import baseline_env_config, baseline_policies
 
-            result["baselines"] = {name: run_courses(base, cfg, spacing) for name, base in
+            base_cfg = baseline_env_config(cfg)
+            result["baselines"] = {name: run_courses(base, base_cfg, spacing) for name, base in
                                    baseline_policies(cfg.action, cfg.episode.max_phases, cfg.episode.gap_depth_m).items()}
     result["policy"] = str(path)
     if args.plot is not None:

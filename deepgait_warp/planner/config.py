@@ -41,7 +41,16 @@ class ActionConfig:
     base_dyaw_range_rad: tuple[float, float] = field(default=(-0.3, 0.3), metadata=bounds(-math.pi, math.pi))
     # Base height: offset from the middle of the stance feet's reach range in z (0.43 m above flat ground).
     base_height_range_m: tuple[float, float] = field(default=(-0.06, 0.06), metadata=bounds(-0.3, 0.3))
+    # Roll and pitch: ±roll_pitch_max_rad about the mean slope of the ground under the proposal's
+    # feet ("ground": the legs' boxes, which turn with the base, stay level with the ground, on
+    # stairs too; support.ground_tilt), or about a level base ("level", the planners shipped
+    # before 18 Dec 2026).
     roll_pitch_max_rad: float = field(default=0.1, metadata=bounds(0.0, 0.5))
+    attitude_reference: str = field(default="ground", metadata=bounds(choices=("ground", "level")))
+    # The feet whose reach boxes bound the neutral base: "both_phases" (the current and proposed
+    # stance feet: a lifting foot carries the base until it lifts, so the proposed base must lie in
+    # its reach too) or "stance" (the proposed stance only, the planners shipped before 18 Dec 2026).
+    neutral_base_reach: str = field(default="both_phases", metadata=bounds(choices=("both_phases", "stance")))
     # Base velocity at the phase instant, in the new base yaw frame.
     velocity_x_range_m_s: tuple[float, float] = field(default=(-0.4, 0.4), metadata=bounds(-3.0, 3.0))
     velocity_y_range_m_s: tuple[float, float] = field(default=(-0.25, 0.25), metadata=bounds(-3.0, 3.0))

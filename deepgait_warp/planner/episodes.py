@@ -10,8 +10,10 @@ feet are uniform in a ``foot_box_m`` square (base frame) around the nominal foot
 shoulders, their heights read from the raster. A draw is valid when every foot stands on flat
 ground (the ring probe of the foothold reward reads no height difference above 1 cm) that is
 not a gap (above ``floor_z_m`` and within ``gap_depth_m`` of the start's ground); invalid rows
-are redrawn (start, goal, attitude and feet), so no robot starts over a gap or an edge. The base
-height is clamped into every foot's reach range in z, and with the env's transition check a draw
+are redrawn (start, goal, attitude and feet), so no robot starts over a gap or an edge. With the
+action's ``attitude_reference`` "feet" the attitude is then tilted by the plane through the four
+feet (as the decoding tilts every proposal). The base height is clamped into every foot's reach
+range (in the base frame), and with the env's transition check a draw
 must also be able to stand still (the phase to itself is feasible): "reachable standing positions".
 """
 
@@ -23,7 +25,7 @@ import torch
 from deepgait_warp.frames import base_to_world, rpy_to_matrix
 from deepgait_warp.planner.config import ActionConfig, EpisodeConfig
 from deepgait_warp.planner.state import PhaseBatch
-from deepgait_warp.planner.support import reach_box
+from deepgait_warp.planner.support import base_point_at, ground_tilt, reach_box
 from deepgait_warp.robot.reach import start_stance_feet_xy
 from deepgait_warp.transition_status import FEASIBLE
 
@@ -147,12 +149,20 @@ class EpisodeSampler:
         z, ok = self._foothold_ok(xy, start[:, 2])
         valid = ok.all(1)
         feet = torch.cat([xy, z.unsqueeze(-1)], -1)
+        if self.action_cfg.attitude_reference == "ground":  # the base tilts with the ground under it
+            tilt_roll, tilt_pitch = ground_tilt(feet, euler[:, 2], self.view.height_at)
+            euler[:, 0] += tilt_roll
+            euler[:, 1] += tilt_pitch
+        rot = rpy_to_matrix(euler)
         # On stairs the feet stand at different heights: the nominal height above their mean can
         # lie outside the lowest foot's reach (then no motion at all leaves the start). Clamp the
-        # base into the z range every foot reaches; a start where that range is empty is redrawn.
-        lower, upper = reach_box(feet, torch.ones(n, 4, dtype=torch.bool), euler[:, 2])
+        # base into the height range (in the base frame) every foot reaches; a start where that
+        # range is empty is redrawn.
+        lower, upper = reach_box(feet, torch.ones(n, 4, dtype=torch.bool), rot)
         z_lo, z_hi = lower[:, 2] + REACH_MARGIN_M, upper[:, 2] - REACH_MARGIN_M
-        base_z = torch.minimum(torch.maximum(z.mean(1) + cfg.nominal_base_height_m, z_lo), z_hi)
+        nominal = torch.cat([start[:, :2], (z.mean(1) + cfg.nominal_base_height_m)[:, None]], -1)
+        nominal_base_z = torch.einsum("nj,nj->n", rot[:, :, 2], nominal)  # (Rᵀ·p)_z
+        base_z = base_point_at(start[:, :2], torch.minimum(torch.maximum(nominal_base_z, z_lo), z_hi), rot)
         valid &= z_lo <= z_hi
         timing = torch.stack([self._uniform((n,), *self.action_cfg.t_elapsed_range_s),
                               self._uniform((n,), *self.action_cfg.t_switch_range_s)], 1)

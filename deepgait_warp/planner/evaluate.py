@@ -129,7 +129,7 @@ def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choi
     policies start from the same phases towards the same goals. A section's phase budget is
     ``sections.phase_budget`` (its episodes are longer than the training ones). ``overrides``: config
     fields such as ``terrain_seed`` or ``terrain_file`` (held-out layouts and terrain variants)."""
-    from deepgait_warp.planner.baselines import baseline_policies
+    from deepgait_warp.planner.baselines import baseline_env_config, baseline_policies
     from deepgait_warp.planner.env import PlannerEnv
     from deepgait_warp.planner.sections import phase_budget, select_sections
     from deepgait_warp.planner.config import load_env_terrain
@@ -145,12 +145,14 @@ def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choi
         budget = phase_budget(section, ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)
         cfg = env_config_for(meta, terrain_name, episodes, seed, feasibility=feasibility,
                              episode=dict(to_dict(ep), max_phases=budget), **overrides)
-        policies = {"policy": policy}
+        policies = {"policy": (policy, cfg)}
         if baselines:
-            policies |= baseline_policies(cfg.action, budget, cfg.episode.gap_depth_m)
-        for name, pol in policies.items():
-            env = PlannerEnv(cfg, view=view, section=section)
-            result = evaluate_policy(pol, cfg, env)
+            base_cfg = baseline_env_config(cfg)
+            policies |= {name: (pol, base_cfg) for name, pol in
+                         baseline_policies(cfg.action, budget, cfg.episode.gap_depth_m).items()}
+        for name, (pol, pol_cfg) in policies.items():
+            env = PlannerEnv(pol_cfg, view=view, section=section)
+            result = evaluate_policy(pol, pol_cfg, env)
             rows.append({"section": section.name, "region": section.region, "policy": name,
                          "phase_budget": budget, **{k: result[k] for k in _ROW_KEYS}})
     return {"terrain": terrain_name, "terrain_seed": base_cfg.terrain_seed, "terrain_file": base_cfg.terrain_file,

@@ -5,7 +5,7 @@ pre-trained without the LP, and as a cheap baseline in ``deepgait bench planner`
 Φ_t -> Φ_{t+1} passes when
 
 1. reach (the same limits as the LP, from ``deepgait_warp.robot.reach``): in each phase, the
-   base minus every stance foot lies in that foot's box in the heading frame, and every stance
+   base minus every stance foot lies in that foot's box in the base frame, and every stance
    foot is within the hip-to-foot reach;
 2. balance: each base position (the CoM stand-in) projects inside the support polygon of its
    own phase, shrunk by 2 cm, and the feet common to both stances (which carry the robot at
@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import torch
 
-from deepgait_warp.frames import rotate_xy_by_yaw
+from deepgait_warp.frames import world_to_base
 from deepgait_warp.planner.state import PhaseBatch
 from deepgait_warp.planner.support import inside_support
 from deepgait_warp.robot.reach import DEFAULT_REACH, feet_within_reach
@@ -32,7 +32,7 @@ MAX_SPEED_M_S = 1.0
 def _reach_ok(phase: PhaseBatch, feet_mask: torch.Tensor) -> torch.Tensor:
     lo, hi = DEFAULT_REACH.com_box_rel_foot()
     rel = phase.position.unsqueeze(1) - phase.feet                     # base - foot, world
-    local = torch.cat([rotate_xy_by_yaw(rel[..., :2], -phase.yaw), rel[..., 2:]], -1)
+    local = world_to_base(phase.rotation(), rel)  # in the base frame, as the LP's box
     inside = ((local >= lo.to(local)) & (local <= hi.to(local))).all(-1)
     ok = (inside | ~feet_mask).all(dim=1)
     return ok & feet_within_reach(phase.rotation(), phase.position, phase.feet, feet_mask)

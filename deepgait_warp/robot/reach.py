@@ -83,16 +83,19 @@ def default_stance_feet_base_m() -> torch.Tensor:
     return feet
 
 
-STANCE_NAMES = ("default", "hfe")
+STANCE_NAMES = ("default", "hfe", "reach")
 
 
 def start_stance_feet_xy(name: str) -> torch.Tensor:
     """(4,2) base-frame foot xy (m, float64) of a named stance: "default" (the robot's default
-    stance) or "hfe" (under the HFE joints)."""
+    stance), "hfe" (under the HFE joints) or "reach" (the centres of the legs' reach balls, which
+    are the centres of the LP's CoM boxes: (±0.34, ±0.12) m)."""
     if name == "default":
         return default_stance_feet_base_m()[:, :2]
     if name == "hfe":
         return hfe_positions_base_m()[:, :2]
+    if name == "reach":
+        return workspace_centres_base_m()[:, :2]
     raise ValueError(f"stance {name!r}: expected one of {', '.join(STANCE_NAMES)}")
 
 
