@@ -183,6 +183,27 @@ def test_neutral_base_is_balanced_and_reachable(stance):
     assert failures == 0 if stance == "hfe" else failures <= 0.01 * 5 * n
 
 
+def test_a_lift_keeps_its_base_in_the_lifting_foots_reach():
+    """The lifting foot carries the base until it lifts: with ``neutral_base_reach = "both_phases"``
+    the zero-offset lift's base lies in the reach box of all four feet, so the LP's kinematic rows
+    of the old stance hold at the proposal; with "stance" (the older decoding) only the three
+    remaining feet bound it, and from the wide default stance some lifts leave the fourth's box."""
+    import dataclasses
+
+    from deepgait_warp.planner import static_check as sc
+
+    n = 256
+    outside = {}
+    for reach in ("both_phases", "stance"):
+        env = make(n=n, episode={"start_stance": "default"})
+        cfg = dataclasses.replace(env.cfg.action, neutral_base_reach=reach)
+        outside[reach] = 0
+        for ci in range(1, 5):
+            prop, _ = decode_actions(encode_example(cfg, ci, n=n), env.phase, env.view.height_at, cfg)
+            outside[reach] += int((~sc._reach_ok(prop, env.phase.contacts)).sum())
+    assert outside["both_phases"] <= 0.01 * 4 * n < outside["stance"], outside
+
+
 def _start_feet_local_xy(env: PlannerEnv) -> torch.Tensor:
     """(N,4,2) start feet relative to the base, in the base's heading frame (m)."""
     from deepgait_warp.frames import rotate_xy_by_yaw

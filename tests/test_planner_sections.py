@@ -1,5 +1,6 @@
 """Planner episodes by terrain section (issue 12): table, geometry, baselines, CLI."""
 
+import dataclasses
 import json
 
 import pytest
@@ -153,6 +154,31 @@ def test_shipped_planners_cross_their_sections(terrain):
         assert esr[(section, "policy")] >= floor, (terrain, section, esr[(section, "policy")])
         # a success needs motion: standing still never crosses, and the policy beats it
         assert esr[(section, "zero actions")] == 0.0
+
+
+# The heightmap crawl (planner/baselines.py), the model-based planner, in its own decoding (the
+# base tilted with the ground): floors a few points under its figures at 300 episodes, seed 7
+# (docs/results.md, "Stairs in the LP").
+CRAWL_ESR_FLOORS = {"stairs_up": CRAWL_FLOOR_STAIRS_UP, "stairs_down": CRAWL_FLOOR_STAIRS_DOWN, "bridge": CRAWL_FLOOR_BRIDGE}
+
+
+@pytest.mark.slow
+def test_the_heightmap_crawl_climbs_and_descends_temple_ascents_stairs():
+    """With the LP's CoM box turning with the base and the base tilted with the ground, a scripted
+    planner crosses the flights of stairs that no planner crossed with the level box (0 %)."""
+    from deepgait_warp.planner.baselines import HeightmapCrawl, baseline_env_config
+    from deepgait_warp.planner.config import load_env_terrain
+    from deepgait_warp.planner.sections import phase_budget, select_sections
+
+    for name, floor in CRAWL_ESR_FLOORS.items():
+        cfg = baseline_env_config(default_config("temple_ascent", num_envs=100, seed=SECTION_EVAL_SEED))
+        (section,) = select_sections(load_env_terrain(cfg), name)
+        ep = cfg.episode
+        budget = phase_budget(section, ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)
+        cfg = dataclasses.replace(cfg, episode=dataclasses.replace(ep, max_phases=budget))
+        crawl = HeightmapCrawl(cfg.action, budget, ep.gap_depth_m)
+        result = evaluate_policy(crawl, cfg, PlannerEnv(cfg, section=section))
+        assert result["esr"] >= floor, (name, result["esr"])
 
 
 @pytest.mark.slow

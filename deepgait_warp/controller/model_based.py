@@ -206,12 +206,16 @@ class ModelBasedController:
              + cfg.base_height_offset_m)
         return torch.cat([xy, z.unsqueeze(1)], 1), self._desired_rotation(yaw, self.env.state.base_rot_w)
 
-    def _desired_rotation(self, yaw_d: torch.Tensor, rot_w: torch.Tensor) -> torch.Tensor:
-        """(N, 3, 3): yaw ``yaw_d``, roll and pitch the measured ones scaled by 1 - attitude_correction."""
+    def _desired_rotation(self, yaw_d: torch.Tensor, rot_w: torch.Tensor,
+                          reference_rp: torch.Tensor | None = None) -> torch.Tensor:
+        """(N, 3, 3): yaw ``yaw_d``; roll and pitch moved ``attitude_correction`` of the way from
+        the measured ones towards ``reference_rp`` (N, 2) rad (default level)."""
         keep = 1.0 - self.cfg.attitude_correction
-        roll = torch.atan2(rot_w[:, 2, 1], rot_w[:, 2, 2]) * keep
-        pitch = torch.asin((-rot_w[:, 2, 0]).clamp(-1.0, 1.0)) * keep
-        return rpy_to_matrix(torch.stack([roll, pitch, yaw_d], 1))
+        measured = torch.stack([torch.atan2(rot_w[:, 2, 1], rot_w[:, 2, 2]),
+                                torch.asin((-rot_w[:, 2, 0]).clamp(-1.0, 1.0))], 1)
+        reference = torch.zeros_like(measured) if reference_rp is None else reference_rp.to(measured)
+        roll_pitch = reference + (measured - reference) * keep
+        return rpy_to_matrix(torch.cat([roll_pitch, yaw_d.unsqueeze(1)], 1))
 
     def __call__(self, obs=None) -> torch.Tensor:
         env = self.env

@@ -214,7 +214,7 @@ class Hierarchy:
         """A controller that follows the planner's base motion (``planned_base.py``) learns the base
         pose of the phase just written and the plan time it is planned for."""
         if hasattr(self.act, "set_phase_base"):
-            self.act.set_phase_base(rows, slot, phase.position, phase.yaw, ref_time_s)
+            self.act.set_phase_base(rows, slot, phase.position, phase.euler, ref_time_s)
 
     def _timed(self, now: PhaseBatch, rows: torch.Tensor) -> PhaseBatch:
         """``now`` with the timings of the instant it was measured at: t_elapsed the plan time since

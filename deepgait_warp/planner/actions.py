@@ -179,7 +179,8 @@ def neutral_base(feet: torch.Tensor, contacts: torch.Tensor, rotation: torch.Ten
     found = torch.zeros_like(ok_box)
     for lam in (0.25, 0.5, 0.75, 1.0):
         cand = centroid[:, :2] + lam * (centre_xy - centroid[:, :2])
-        good = ok_box & inside_support(cand, feet[..., :2], mask, 0.03) & _inside_box_xy(cand, centre_base[:, 2], rotation, lower, upper)
+        good = (ok_box & inside_support(cand, feet[..., :2], mask, 0.03)
+                & _inside_box_xy(cand, centre_base[:, 2], rotation, lower, upper))
         base_xy = torch.where(good.unsqueeze(-1), cand, base_xy)
         found |= good
     fallback = ~found & ok_box & (mask.sum(1) >= 3)
@@ -191,7 +192,9 @@ def neutral_base(feet: torch.Tensor, contacts: torch.Tensor, rotation: torch.Ten
     return base_xy, z_mid
 
 
-_GRID = torch.linspace(0.0, 1.0, 7)
+# The fallback's candidates: a 7 × 7 grid over the reach box's xy, this far inside its faces (m).
+_FALLBACK_GRID = torch.linspace(0.0, 1.0, 7)
+_FALLBACK_INSET_M = 0.01
 
 
 def _inside_box_xy(xy, box_z, rotation, lower, upper):
@@ -208,9 +211,9 @@ def _most_stable_in_box(feet, mask, rotation, lower, upper, centroid_xy):
     at the box's mid height), the point deepest inside the support polygon; the centroid where
     no grid point lies inside it."""
     m = feet.shape[0]
-    lo, hi = lower[:, :2] + 0.01, upper[:, :2] - 0.01
+    lo, hi = lower[:, :2] + _FALLBACK_INSET_M, upper[:, :2] - _FALLBACK_INSET_M
     hi = torch.maximum(lo, hi)
-    g = _GRID.to(feet)
+    g = _FALLBACK_GRID.to(feet)
     u = lo[:, None, None, 0] + (hi - lo)[:, None, None, 0] * g[None, :, None]
     v = lo[:, None, None, 1] + (hi - lo)[:, None, None, 1] * g[None, None, :]
     z = 0.5 * (lower[:, 2] + upper[:, 2])

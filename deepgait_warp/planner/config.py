@@ -96,9 +96,8 @@ class EpisodeConfig:
     foot_box_m: float = field(default=0.1, metadata=bounds(0.0, 0.5))
     # Stance the start feet are drawn around (± foot_box_m / 2), base frame: "hfe", the points
     # under the HFE joints, on which the shipped planners were trained; "default", the robot's
-    # default stance (robot/kinematics.py), 9 cm wider and 11 cm longer, the controller's. The
-    # default stays "hfe" while the LP's CoM box ignores the base's pitch: on stairs it refuses
-    # half of the default-stance starts (docs/planner.md).
+    # default stance (robot/kinematics.py), 9 cm wider and 11 cm longer, the controller's;
+    # "reach", the centres of the legs' reach boxes (docs/planner.md, "Episodes").
     start_stance: str = field(default="hfe", metadata=bounds(choices=STANCE_NAMES))
     nominal_base_height_m: float = field(default=0.47, metadata=bounds(0.2, 0.8))
     # A foot whose ground lies this far below the base's ground is over a gap.

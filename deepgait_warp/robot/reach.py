@@ -22,18 +22,19 @@ Two uses, one model:
 1. ``feet_within_reach``: every stance foot inside its ball at a given base pose (attitude
    included). The transition check applies it at both phases' poses.
 2. ``com_box_rel_foot``: the LP's kinematic rows, which must be linear, bound the CoM (= base
-   origin) relative to each stance foot by a box in the heading (yaw) frame, centred over the
+   origin) relative to each stance foot by a box in the phase's base frame, centred over the
    ball's centre: in x and y the square inscribed in the ball's cross-section at the nominal
    stance height h (half width sqrt((R² − h²) / 2) = 0.216 m), in z from ``z_min_m`` (base-box
    and knee clearance) to ``z_max_m`` (0.56 m, 2.3 cm short of the ball's depth). Up to the
    nominal height the box lies inside the ball; above it the box's corners leave it (at 0.56 m
-   they are 0.638 m from the ball's centre, 5.5 cm beyond its radius). The z range is this
-   tall because the box ignores the base's pitch: on stairs the feet of one stance stand up to
-   two risers apart (docs/feasibility.md, "Kinematics"). The ball check above bounds both
+   they are 0.638 m from the ball's centre, 5.5 cm beyond its radius). The z range was made
+   this tall while the box lay in the yaw-only frame, blind to the base's pitch, with the feet
+   of a stair stance up to two risers apart (docs/feasibility.md, "Kinematics"); the box now
+   turns with the base, roll and pitch included, as the legs do. The ball check above bounds both
    phases' poses exactly. It is a box because boxes of one phase intersect across feet into
    one box: 3 two-sided LP rows per instant.
 
-Units: m, rad. Frames: base x forward, y left, z up; the box is in the yaw-only frame.
+Units: m, rad. Frames: base x forward, y left, z up; the box is in the base frame.
 """
 
 from __future__ import annotations
@@ -148,7 +149,7 @@ class ReachLimits:
         return math.sqrt(max(self.radius_m ** 2 - nominal_stance_height_m() ** 2, 0.0) / 2.0)
 
     def com_box_rel_foot(self) -> tuple[torch.Tensor, torch.Tensor]:
-        """(lower, upper), each (4,3): bounds of (CoM − foot) in the heading frame, per foot."""
+        """(lower, upper), each (4,3): bounds of (CoM − foot) in the base frame, per foot."""
         lower, upper = _com_box(self)  # the LP asks for it several times per call: computed once
         return lower.clone(), upper.clone()
 
