@@ -43,8 +43,8 @@ class ActionConfig:
     base_height_range_m: tuple[float, float] = field(default=(-0.06, 0.06), metadata=bounds(-0.3, 0.3))
     # Roll and pitch: ±roll_pitch_max_rad about the mean slope of the ground under the proposal's
     # feet ("ground": the legs' boxes, which turn with the base, stay level with the ground, on
-    # stairs too; support.ground_tilt), or about a level base ("level", the planners shipped
-    # before 18 Dec 2026).
+    # stairs too; support.ground_tilt), or about a level base ("level"). Each shipped planner's
+    # metadata names its own (docs/results.md, "Stairs in the LP").
     roll_pitch_max_rad: float = field(default=0.1, metadata=bounds(0.0, 0.5))
     attitude_reference: str = field(default="ground", metadata=bounds(choices=("ground", "level")))
     # The feet whose reach boxes bound the neutral base: "both_phases" (the current and proposed
