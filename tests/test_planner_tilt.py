@@ -78,3 +78,20 @@ def test_zero_actions_on_stairs_propose_a_pitched_reachable_stance():
         if reference == "ground":
             assert float(proposal.euler[0, 1]) < -0.25
     assert verdicts["ground"] == FEASIBLE and verdicts["level"] != FEASIBLE, verdicts
+
+
+def test_policies_decode_as_their_metadata_says():
+    """A policy's metadata names its decoding; one trained before the fields existed decodes level,
+    with the stance-only neutral base (how it was trained)."""
+    from deepgait_warp.config import to_dict
+    from deepgait_warp.planner.config import default_config
+    from deepgait_warp.planner.evaluate import env_config_for
+
+    table = to_dict(default_config("temple_ascent"))
+    meta = {"kind": "planner", "env_config": table}
+    cfg = env_config_for(meta, "temple_ascent", 4, 7)
+    assert (cfg.action.attitude_reference, cfg.action.neutral_base_reach) == ("ground", "both_phases")
+    old = dict(table, action={k: v for k, v in table["action"].items()
+                              if k not in ("attitude_reference", "neutral_base_reach")})
+    cfg = env_config_for({"kind": "planner", "env_config": old}, "temple_ascent", 4, 7)
+    assert (cfg.action.attitude_reference, cfg.action.neutral_base_reach) == ("level", "stance")

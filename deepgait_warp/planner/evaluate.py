@@ -19,6 +19,10 @@ from deepgait_warp.planner.config import PlannerEnvConfig, default_config
 from deepgait_warp.transition_status import INFEASIBLE, SOLVER_FAILED
 
 
+# The decoding of base attitude and neutral base before 18 Dec 2026 (planner/config.py: ActionConfig).
+PRE_GROUND_DECODING = {"attitude_reference": "level", "neutral_base_reach": "stance"}
+
+
 def env_config_for(meta: dict | None, terrain: str, num_envs: int, seed: int, **overrides) -> PlannerEnvConfig:
     """The policy's training env config (from its meta) moved onto ``terrain``/``seed``."""
     env_cfg = env_table_of(meta, "planner")
@@ -29,6 +33,9 @@ def env_config_for(meta: dict | None, terrain: str, num_envs: int, seed: int, **
     for key in ("action", "reward", "friction", "heightmap_clip_m", "goal_distance_clip_m"):
         if key in trained:
             data[key] = trained[key]
+    if "action" in trained:
+        # A policy trained before these decoding fields existed decoded the older way.
+        data["action"] = {**PRE_GROUND_DECODING, **data["action"]}
     if trained.get("terrain") == terrain and "episode" in trained:
         data["episode"] = trained["episode"]
     if trained.get("terrain") == terrain and "terrain_seed" in trained:
