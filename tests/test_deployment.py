@@ -131,6 +131,10 @@ def test_planner_and_controller_meet_only_in_deployment():
     (["--payload-kg", "50"], "--payload-kg: 50 is out of range"),
     (["--shank-scale", "1.5"], "--shank-scale: 1.5 is out of range"),
     (["--episodes", "0"], "--episodes"),
+    (["--table", "--payload-kg", "5"], "--table: --payload-kg cannot be combined with it"),
+    (["--table", "--planner", "heightmap_crawl", "--record", "x.gif"], "--table: --planner, --record cannot be"),
+    (["--table", "--terrain", "moon"], "--terrain: 'moon' is not a terrain"),
+    (["--table", "--section", "flat"], "--section: not allowed with argument --table"),
 ])
 def test_run_rejects_bad_input_in_one_line(argv, message, capsys):
     assert main(["run", *argv]) == 2
@@ -182,3 +186,35 @@ def test_run_refuses_recordings_it_cannot_write_before_any_work(flag, value, mes
     (tmp_path / "a_file").write_text("not a folder")
     assert main(["run", flag, value.format(file=tmp_path / "a_file")]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_table_iii_has_a_column_per_robot_variant_and_baseline_half():
+    from deepgait_warp.deployment.table import BASELINE_HALVES, VARIANTS, format_table_iii
+
+    def row(variant, planner, controller, esr):
+        return {"terrain": "random_stairs", "section": "step_up", "variant": variant, "planner": planner,
+                "controller": controller, "esr": esr, "planner_only_esr": 0.9}
+
+    rows = [row(v.name, "policy", "planned_base", 0.8 - 0.1 * i) for i, v in enumerate(VARIANTS)]
+    rows += [row("nominal", "heightmap_crawl", "planned_base", 0.55), row("nominal", "policy", "model_based", 0.05)]
+    table = {"seed": 7, "episodes": 16, "joint_torque_limit_nm": 40.0, "variants": [v.__dict__ for v in VARIANTS],
+             "rows": rows}
+    lines = format_table_iii(table).splitlines()
+    header = [c.strip() for c in lines[2].strip("|").split("|")]
+    assert header == ["terrain", "section", *(v.name for v in VARIANTS), *(h[2] for h in BASELINE_HALVES),
+                      "planner-only (MDP)"]
+    assert lines[4] == "| random_stairs | step_up | 80 | 70 | 60 | 50 | 40 | 55 | 5 | 90 |"
+
+
+@pytest.mark.slow
+def test_run_table_writes_table_iii_for_a_terrain(tmp_path, capsys):
+    out = tmp_path / "table"
+    assert main(["run", "--table", "--terrain", "flat_world", "--episodes", "1", "--out", str(out), "--json"]) == 0
+    table = json.loads(capsys.readouterr().out)
+    pairs = {(r["variant"], r["planner"], r["controller"]) for r in table["rows"]}
+    assert pairs == {("nominal", "policy", "planned_base"), ("nominal", "heightmap_crawl", "planned_base"),
+                     ("nominal", "policy", "model_based"), ("+5 kg", "policy", "planned_base"),
+                     ("+10 kg", "policy", "planned_base"), ("shank -10 %", "policy", "planned_base"),
+                     ("shank +10 %", "policy", "planned_base")}
+    assert json.loads((out / "table.json").read_text())["rows"] == table["rows"]
+    assert (out / "table.md").read_text().count("| flat_world | flat |") == 1

@@ -24,10 +24,14 @@ def register(subparsers) -> None:
     from deepgait_warp.deployment.evaluate import CONTROLLERS, DEPLOY_EVAL_SEED, PLANNERS
 
     p = subparsers.add_parser("run", help="GP -> GC -> PD in physics: ESR beside the planner-only ESR")
-    p.add_argument("--terrain", default="flat_world", help="terrain scenario (deepgait terrain list)")
+    p.add_argument("--terrain", help="terrain scenario (deepgait terrain list; default flat_world, with --table "
+                                     "every terrain)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--section", help="episodes that cross this section of the terrain")
     where.add_argument("--sections", choices=["all"], help="one row per section of the terrain")
+    where.add_argument("--table", action="store_true",
+                       help="Table III: every section, nominal robot, +5/+10 kg, shank -/+10 %%, and each learned "
+                            "half replaced by its baseline; table.md and table.json in --out (default runs/table_iii)")
     p.add_argument("--episodes", type=int_at_least(1), default=32, help="robots (episodes) per row (default 32)")
     p.add_argument("--seed", type=int_at_least(0), default=DEPLOY_EVAL_SEED,
                    help=f"evaluation seed: starts, goals, spawn (default {DEPLOY_EVAL_SEED}, held out)")
@@ -94,11 +98,50 @@ def _writable(path: str | None, suffix: str, flag: str) -> Path | None:
     return p
 
 
+# Options the table sets itself (deployment/table.py), with their defaults.
+_SET_BY_TABLE = {"planner": "policy", "planner_policy": None, "controller": "planned_base", "controller_policy": None,
+                 "payload_kg": 0.0, "shank_scale": 1.0, "record": None, "trajectory": None}
+
+
+def cmd_table(args) -> int:
+    import sys
+
+    from deepgait_warp.deployment.table import format_table_iii, run_table
+    from deepgait_warp.io_utils import atomic_write_text
+    from deepgait_warp.terrain.scenario import scenario_names
+
+    given = [name for name, default in _SET_BY_TABLE.items() if getattr(args, name) != default]
+    if given:
+        flags = ", ".join("--" + name.replace("_", "-") for name in given)
+        raise UserInputError(f"--table: {flags} cannot be combined with it (the table sets planners, controllers "
+                             "and robot variants itself); allowed: --terrain, --episodes, --seed, --torque-limit-nm, "
+                             "--out, --json")
+    if args.terrain is not None and args.terrain not in scenario_names():
+        raise UserInputError(f"--terrain: {args.terrain!r} is not a terrain; expected one of {', '.join(scenario_names())}")
+    terrains = (args.terrain,) if args.terrain else scenario_names()
+    out_dir = Path(args.out or "runs/table_iii")
+    if out_dir.exists() and not out_dir.is_dir():
+        raise UserInputError(f"--out: {str(out_dir)!r} is a file; expected a folder")
+    _controller_config(0.0, args.torque_limit_nm)  # a bad limit fails before any work
+    with quiet_stdout(args.json):
+        table = run_table(terrains, args.episodes, args.seed, args.torque_limit_nm, _controller_config,
+                          progress=lambda line: print(line, file=sys.stderr, flush=True))
+    text = format_table_iii(table)
+    atomic_write_text(out_dir / "table.json", json.dumps(table, indent=2))
+    atomic_write_text(out_dir / "table.md", text + "\n")
+    print(json.dumps(table, indent=2) if args.json else text + f"\nwrote {out_dir / 'table.md'} and {out_dir / 'table.json'}")
+    return 0
+
+
 def cmd_run(args) -> int:
     from deepgait_warp.deployment.evaluate import CONTROLLERS, PLANNERS, evaluate_deployment, format_table
     from deepgait_warp.io_utils import atomic_write_text
     from deepgait_warp.learning.shipped import resolve_policy
     from deepgait_warp.planner.policy import load_planner_policy
+
+    if args.table:
+        return cmd_table(args)
+    args.terrain = args.terrain or "flat_world"
 
     planners = _names(args.planner, PLANNERS, "--planner")
     controllers = _names(args.controller, CONTROLLERS, "--controller")
