@@ -159,7 +159,7 @@ def test_shipped_planners_cross_their_sections(terrain):
 # The heightmap crawl (planner/baselines.py), the model-based planner, in its own decoding (the
 # base tilted with the ground): floors a few points under its figures at 300 episodes, seed 7
 # (docs/results.md, "Stairs in the LP").
-CRAWL_ESR_FLOORS = {"stairs_up": CRAWL_FLOOR_STAIRS_UP, "stairs_down": CRAWL_FLOOR_STAIRS_DOWN, "bridge": CRAWL_FLOOR_BRIDGE}
+CRAWL_ESR_FLOORS = {"stairs_up": 0.55, "stairs_down": 0.55, "bridge": 0.55}
 
 
 @pytest.mark.slow
@@ -343,3 +343,14 @@ def test_plot_plan_draws_a_crossing_of_one_section(tmp_path, capsys):
     assert "one section" in capsys.readouterr().err
     assert main(["plot", "plan", "--terrain", "flat_world", "--section", "bogus", "--out", str(out)]) == 2
     assert "'bogus'" in capsys.readouterr().err
+
+
+def test_plot_plan_draws_a_baseline_and_refuses_an_unknown_one(tmp_path, capsys):
+    out = tmp_path / "crawl.png"
+    assert main(["plot", "plan", "--terrain", "flat_world", "--section", "flat", "--baseline", "heightmap crawl",
+                 "--out", str(out), "--feasibility", "static"]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "phases" in capsys.readouterr().out
+    assert main(["plot", "plan", "--terrain", "flat_world", "--baseline", "teleport", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "'teleport' is not a baseline" in err[0] and "'heightmap crawl'" in err[0]

@@ -105,6 +105,9 @@ def register_plot(subparsers) -> None:
     p.add_argument("--feasibility", choices=("lp", "static"), default="lp", help="transition check (default: the LP)")
     p.add_argument("--section", default=None,
                    help="draw a crossing of this section (its episodes, seed 7 unless --seed) instead of a mixed episode")
+    p.add_argument("--baseline", default=None,
+                   help="draw a baseline of the section table instead of the policy ('heightmap crawl', "
+                        "'scripted crawl', 'zero actions'), in its own decoding")
     p.set_defaults(func=cmd_plot)
 
 
@@ -247,13 +250,23 @@ def cmd_plot(args) -> int:
         ep = cfg.episode
         budget = phase_budget(section, ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)
         cfg = dataclasses.replace(cfg, episode=dataclasses.replace(ep, max_phases=budget))
-        env = PlannerEnv(cfg, section=section)
     else:
         args.seed = 0 if args.seed is None else args.seed
         path, policy, cfg = _policy_and_config(args, 1)
+    name = path.name
+    if args.baseline is not None:
+        from deepgait_warp.planner.baselines import baseline_env_config, baseline_policies
+
+        baselines = baseline_policies(cfg.action, cfg.episode.max_phases, cfg.episode.gap_depth_m)
+        if args.baseline not in baselines:
+            raise UserInputError(f"--baseline: {args.baseline!r} is not a baseline; expected one of "
+                                 + ", ".join(repr(b) for b in baselines))
+        policy, cfg, name = baselines[args.baseline], baseline_env_config(cfg), args.baseline
+    if args.section is not None:
+        env = PlannerEnv(cfg, section=section)
     run = rollout_episode(policy, cfg, env)
     where = f"{args.terrain}, section {args.section}" if args.section else args.terrain
-    title = (f"{where} (seed {args.seed}), {path.name}: {len(run['phases']) - 1} phases, {run['outcome']}")
+    title = (f"{where} (seed {args.seed}), {name}: {len(run['phases']) - 1} phases, {run['outcome']}")
     draw_plan(run, out, title)
     print(f"wrote {out} ({len(run['phases']) - 1} phases, {run['outcome']})")
     return 0

@@ -1,9 +1,12 @@
-"""``deepgait plot plan``: one planner episode drawn top-down on the terrain elevation.
+"""``deepgait plot plan``: one planner episode drawn top-down on the terrain elevation, with a
+side view below.
 
-Footholds per foot (one colour per leg, numbered by the phase in which the foot touched down),
-the base path (one marker per phase; its shape and colour name the contact configuration: white
-circle all four feet, a triangle in a leg's colour that leg swinging), start and goal (with the
-success radius).
+Top: footholds per foot (one colour per leg, numbered by the phase in which the foot touched
+down), the base path (one marker per phase; its shape and colour name the contact configuration:
+white circle all four feet, a triangle in a leg's colour that leg swinging), start and goal (with
+the success radius). Below: the same episode seen from the side, along the line from start to
+goal: the ground's profile on that line, the base height per phase and every foothold's height
+(on stairs: whether the base climbs with the flight and the feet land on the treads).
 """
 
 from __future__ import annotations
@@ -71,7 +74,9 @@ def draw_plan(run: dict, out_path: str | Path, title: str = "") -> Path:
     gx, gy = np.meshgrid(np.arange(lo[0], hi[0], res), np.arange(lo[1], hi[1], res), indexing="xy")
     z = view.height_at(torch.as_tensor(np.c_[gx.ravel(), gy.ravel()], dtype=torch.float32)).numpy().reshape(gx.shape)
 
-    fig, ax = plt.subplots(figsize=(8, 8 * (hi[1] - lo[1]) / max(hi[0] - lo[0], 1e-6) + 0.8), dpi=110)
+    top_h = 8 * (hi[1] - lo[1]) / max(hi[0] - lo[0], 1e-6) + 0.8
+    fig, (ax, side) = plt.subplots(2, 1, figsize=(8, top_h + 2.6), dpi=110,
+                                   gridspec_kw={"height_ratios": [top_h, 2.6]})
     im = ax.imshow(z, origin="lower", extent=(lo[0], hi[0], lo[1], hi[1]), cmap="gray", interpolation="nearest")
     fig.colorbar(im, ax=ax, fraction=0.035, label="terrain height (m)")
     ax.plot(base[:, 0], base[:, 1], "-", color="purple", lw=1.0, label="base path")
@@ -104,8 +109,31 @@ def draw_plan(run: dict, out_path: str | Path, title: str = "") -> Path:
     ax.set_ylabel("y (m)")
     ax.set_title(title or f"planner episode: {len(phases) - 1} phases, {run['outcome']}", fontsize=9)
     ax.legend(fontsize=7, loc="upper left", framealpha=0.8)
+    _draw_side_view(side, phases, base, feet, goal, view)
+    fig.tight_layout()
     out_path = Path(out_path)
     with atomic_path(out_path) as tmp:
         fig.savefig(tmp, format="png", bbox_inches="tight")
     plt.close(fig)
     return out_path
+
+
+def _draw_side_view(ax, phases, base, feet, goal, view) -> None:
+    """Heights along the line from the start to the goal (distance s along it, m)."""
+    start = base[0, :2]
+    line = goal[:2] - start
+    length = max(float(np.linalg.norm(line)), 1e-6)
+    u = line / length
+    along = lambda xy: (xy - start) @ u  # noqa: E731
+    s = np.linspace(-0.5, length + 0.5, 400)
+    ground = view.height_at(torch.as_tensor(start + s[:, None] * u, dtype=torch.float32)).numpy()
+    ax.fill_between(s, ground, ground.min() - 0.1, color="0.8", step="mid", label="ground on the start-goal line")
+    ax.plot(along(base[:, :2]), base[:, 2], "-o", color="purple", ms=2.5, lw=1.0, label="base")
+    for k, leg in enumerate(LEGS):
+        landed = [p["feet"][k] for p in phases[1:] if p["landing"][k]]
+        pts = np.array([feet[0, k], *landed])
+        ax.scatter(along(pts[:, :2]), pts[:, 2], s=10, color=LEG_COLOURS[leg], zorder=3, label=f"{leg} footholds")
+    ax.set_xlabel("distance along the start-goal line (m)")
+    ax.set_ylabel("z (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(fontsize=6, loc="upper left", ncol=3, framealpha=0.8)
