@@ -354,3 +354,20 @@ def test_plot_plan_draws_a_baseline_and_refuses_an_unknown_one(tmp_path, capsys)
     assert main(["plot", "plan", "--terrain", "flat_world", "--baseline", "teleport", "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "'teleport' is not a baseline" in err[0] and "'heightmap crawl'" in err[0]
+
+
+def test_every_section_gets_its_own_phase_budget():
+    """The budget of a section comes from its own crossings, whatever ran before it (the baselines
+    run in their own config: it must not leak into the next section's)."""
+    from deepgait_warp.planner.config import load_env_terrain
+    from deepgait_warp.planner.evaluate import evaluate_sections
+    from deepgait_warp.planner.sections import phase_budget, select_sections
+
+    cfg = default_config("temple_ascent")
+    ep = cfg.episode
+    expected = {s.name: phase_budget(s, ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)
+                for s in select_sections(load_env_terrain(cfg), "all")}
+    result = evaluate_sections(zero_actions(cfg.action), None, "temple_ascent", "all", 2, SECTION_EVAL_SEED,
+                               feasibility="static")
+    assert {r["section"]: r["phase_budget"] for r in result["rows"]} == expected
+    assert max(expected.values()) < 200

@@ -218,8 +218,8 @@ def _cmd_eval_course(args) -> int:
         if not args.no_baselines:  # the same courses (same seed, starts and waypoints)
             from deepgait_warp.planner.baselines import baseline_env_config, baseline_policies
 
-            base_cfg = baseline_env_config(cfg)
-            result["baselines"] = {name: run_courses(base, base_cfg, spacing) for name, base in
+            baseline_cfg = baseline_env_config(cfg)
+            result["baselines"] = {name: run_courses(base, baseline_cfg, spacing) for name, base in
                                    baseline_policies(cfg.action, cfg.episode.max_phases, cfg.episode.gap_depth_m).items()}
     result["policy"] = str(path)
     if args.plot is not None:

@@ -154,8 +154,8 @@ def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choi
                              episode=dict(to_dict(ep), max_phases=budget), **overrides)
         policies = {"policy": (policy, cfg)}
         if baselines:
-            base_cfg = baseline_env_config(cfg)
-            policies |= {name: (pol, base_cfg) for name, pol in
+            baseline_cfg = baseline_env_config(cfg)
+            policies |= {name: (pol, baseline_cfg) for name, pol in
                          baseline_policies(cfg.action, budget, cfg.episode.gap_depth_m).items()}
         for name, (pol, pol_cfg) in policies.items():
             env = PlannerEnv(pol_cfg, view=view, section=section)
