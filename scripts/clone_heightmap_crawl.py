@@ -2,7 +2,7 @@
 """Warm-start a planner actor by cloning the heightmap crawl (behaviour cloning), for PPO to refine.
 
     python scripts/clone_heightmap_crawl.py --init CHECKPOINT.pt --out CLONED.pt
-        [--sections stairs_up,stairs_down,bridge] [--envs 256] [--steps 120] [--epochs 30] [--seed 0]
+        [--sections stairs_up,stairs_down,bridge] [--envs 256] [--steps 120] [--epochs 30] [--seed 0] [--std 0.1]
 
 The heightmap crawl (planner/baselines.py) crosses Temple-Ascent's stairs in the planner's MDP
 where PPO from the shipped actor did not learn to. This script rolls the crawl out in the
@@ -12,7 +12,10 @@ each), records (observation, crawl action) pairs, and fits the actor's mean to t
 (mean squared error on the clipped action vector; the contact logits regress to the crawl's
 one-hot choice, so their argmax is the crawl's). The observation normaliser is kept as it is.
 The output is an actor-only checkpoint like a shipped policy: ``deepgait train planner
---init-from CLONED.pt`` starts PPO from it with a fresh critic and optimiser. Training seeds
+--init-from CLONED.pt`` starts PPO from it with a fresh critic and optimiser. Its action noise
+(the Gaussian's standard deviation, one per action number) is set to ``--std``: PPO explores
+around the cloned mean, and the noise of the actor it was cloned into (0.1-0.45) picked the
+wrong contact configuration often enough to end most crawl episodes early. Training seeds
 only: the evaluation seed 7 is never used here.
 """
 
@@ -60,6 +63,7 @@ def main() -> int:
     parser.add_argument("--steps", type=int_at_least(1), default=120)
     parser.add_argument("--epochs", type=int_at_least(1), default=30)
     parser.add_argument("--seed", type=int_at_least(0), default=0)
+    parser.add_argument("--std", type=float, default=0.1, help="action noise of the cloned actor for PPO (default 0.1)")
     args = parser.parse_args()
     if args.seed == 7:
         parser.error("--seed: 7 is the held-out evaluation seed; expected another")
@@ -100,7 +104,10 @@ def main() -> int:
             total += loss.item() * len(idx)
         print(f"epoch {epoch + 1}/{args.epochs}: loss {total / n:.4f} ({time.perf_counter() - t0:.0f} s)", flush=True)
     actor.eval()
-    cloned_meta = dict(meta, cloned_from="heightmap crawl", clone_sections=args.sections, clone_seed=args.seed,
+    with torch.no_grad():
+        log_std = dict(actor.named_parameters())["distribution.log_std_param"]
+        log_std.fill_(float(torch.log(torch.tensor(args.std))))
+    cloned_meta = dict(meta, cloned_from="heightmap crawl", clone_sections=args.sections, clone_seed=args.seed, clone_std=args.std,
                        clone_pairs=n, init_from=str(args.init))
     save_checkpoint(args.out, {"actor_state_dict": actor.state_dict(), "meta": cloned_meta,
                                "iteration": state.get("iteration")})
