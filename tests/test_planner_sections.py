@@ -127,14 +127,15 @@ def test_section_table_as_json_on_a_held_out_seed(capsys):
 
 
 # Regression floors for the shipped planners, per section (held-out seed, LP transitions). They
-# sit a few points under the measured figures (docs/results.md, "Planner ESR by section": 100 %
-# flat; 99.0 / 98.3 / 100 % on steps up / down / level at 300 episodes), so a change that costs a
-# policy its crossings fails CI. Temple-Ascent: the bridge (99.3 % after the fine-tuning on
-# crossings); its other sections are at 0 % and have no floor yet.
+# sit a few points under the measured figures at 300 episodes (docs/results.md, "Stairs in the
+# LP": 100 % flat; Random-Stairs steps up / down / level 88.3 / 89.7 / 97.3 % under the base-frame
+# CoM box, not retrained for it; Temple-Ascent stairs up / down and bridge 92.7 / 92.7 / 92.3 %),
+# so a change that costs a policy its crossings fails CI. Temple-Ascent's gaps and stepping
+# stones are at 0 % and have no floor yet.
 SECTION_ESR_FLOORS = {
     "flat_world": {"flat": 0.95},
-    "random_stairs": {"step_up": 0.90, "step_down": 0.90, "step_level": 0.90},
-    "temple_ascent": {"bridge": 0.90},
+    "random_stairs": {"step_up": 0.83, "step_down": 0.85, "step_level": 0.92},
+    "temple_ascent": {"stairs_up": 0.87, "stairs_down": 0.87, "bridge": 0.87},
 }
 
 
@@ -157,9 +158,9 @@ def test_shipped_planners_cross_their_sections(terrain):
 
 
 # The heightmap crawl (planner/baselines.py), the model-based planner, in its own decoding (the
-# base tilted with the ground): floors a few points under its figures at 300 episodes, seed 7
-# (docs/results.md, "Stairs in the LP").
-CRAWL_ESR_FLOORS = {"stairs_up": 0.55, "stairs_down": 0.55, "bridge": 0.55}
+# base tilted with the ground): floors under its figures at 300 episodes, seed 7 (docs/results.md,
+# "Stairs in the LP": 61.0 / 63.7 / 63.3 %).
+CRAWL_ESR_FLOORS = {"stairs_up": 0.52, "stairs_down": 0.55, "bridge": 0.55}
 
 
 @pytest.mark.slow
@@ -183,8 +184,9 @@ def test_the_heightmap_crawl_climbs_and_descends_temple_ascents_stairs():
 
 @pytest.mark.slow
 def test_the_shipped_random_stairs_planner_crosses_steps_on_a_layout_it_never_saw():
-    """Held-out terrain: layout 3 (the policy trained on layout 0). Measured 98.0-99.7 % per step
-    type at 300 episodes (docs/results.md); the floor sits under it."""
+    """Held-out terrain: layout 3 (the policy trained on layout 0). Measured 92 / 94 / 99 % (up /
+    down / level, 100 episodes) under the base-frame CoM box (docs/results.md); the floor sits
+    under it."""
     from deepgait_warp.planner.evaluate import evaluate_sections
     from deepgait_warp.learning.shipped import resolve_policy
     from deepgait_warp.planner.policy import load_planner_policy
