@@ -232,13 +232,16 @@ def test_a_policy_is_evaluated_from_the_start_stance_it_was_trained_on():
     from deepgait_warp.learning.shipped import resolve_policy
     from deepgait_warp.planner.policy import load_planner_policy
 
+    from deepgait_warp.learning.run_config import env_table_of
+
     for terrain in ("flat_world", "temple_ascent"):
         meta = load_planner_policy(resolve_policy(None, "planner", terrain)).meta
-        assert meta["env_config"]["episode"]["start_stance"] == "hfe"
+        table = env_table_of(meta, "planner")  # the policy's env config, whichever layout its metadata has
+        assert table["episode"]["start_stance"] == "hfe"
         # on another terrain too, whatever that terrain's default config says
-        meta["env_config"]["episode"]["start_stance"] = "default"
+        table["episode"]["start_stance"] = "default"
         assert env_config_for(meta, "random_stairs", 4, 0).episode.start_stance == "default"
-        meta["env_config"]["episode"]["start_stance"] = "hfe"
+        table["episode"]["start_stance"] = "hfe"
         assert env_config_for(meta, "random_stairs", 4, 0).episode.start_stance == "hfe"
 
 
