@@ -1,8 +1,10 @@
 """The model-based controller with the planner's base motion: in deployment the plan comes with
 the base position and heading the planner proposed for each phase (at its reference instant,
 checked by the transition LP), so the desired base frame follows them instead of the
-controller's own support-point heuristic. Roll and pitch too: the attitude is corrected towards
-the planned one (on stairs the planner tilts the base with the flight), not towards level.
+controller's own support-point heuristic. Roll and pitch are corrected towards level by default;
+``follow_planned_attitude`` corrects them towards the planned ones instead (on stairs the planner
+tilts the base with the flight), which cost Random-Stairs' steps up 72 -> 31 % ESR in physics
+(docs/results.md, "Stairs in the LP").
 
 Between the reference instants of consecutive phases the desired base moves along a smoothstep
 from one planned pose to the next; after the last planned one it holds it. Its xy is then pulled
@@ -26,15 +28,18 @@ class PlannedBaseController(ModelBasedController):
     (N,P,3) (roll, pitch, yaw) reached at plan times ``ref_time_s`` (N,P) (+inf for phases not
     planned yet); the deployment fills them as it writes phases."""
 
-    def __init__(self, cfg: ModelBasedConfig | None = None, support_weight: float = 0.3, lead_s: float = 0.15):
+    def __init__(self, cfg: ModelBasedConfig | None = None, support_weight: float = 0.3, lead_s: float = 0.15,
+                 follow_planned_attitude: bool = False):
         super().__init__(cfg or ModelBasedConfig(support_shift=1.0, press_from_swing_share=0.9))
         self.support_weight = float(support_weight)
         self.lead_s = float(lead_s)
+        self.follow_planned_attitude = bool(follow_planned_attitude)
 
     def for_env(self, env) -> "PlannedBaseController":
         bound = super().for_env(env)
         bound.support_weight = self.support_weight
         bound.lead_s = self.lead_s
+        bound.follow_planned_attitude = self.follow_planned_attitude
         n, p, dev = env.num_envs, env.plan.num_phases, env.device
         bound.base_w = torch.zeros(n, p, 3, device=dev)
         bound.base_euler = torch.zeros(n, p, 3, device=dev)
@@ -71,4 +76,5 @@ class PlannedBaseController(ModelBasedController):
         if self.support_weight > 0.0:
             support, _ = super()._desired_base(plan, rows, idx, eta)
             base[:, :2] += self.support_weight * (support[:, :2] - base[:, :2])
-        return base, self._desired_rotation(ya + dyaw * s, self.env.state.base_rot_w, roll_pitch)
+        reference = roll_pitch if self.follow_planned_attitude else None
+        return base, self._desired_rotation(ya + dyaw * s, self.env.state.base_rot_w, reference)
