@@ -4,8 +4,8 @@
 2. Evaluates the shipped Gait Planner on Flat-World and Temple-Ascent with the
    transition LP, section by section (a success is a crossing; held-out seed 7), beside the
    zero-action, scripted-crawl and heightmap-crawl baselines on the same episodes.
-3. Draws one planned episode per terrain, top-down on the terrain's elevation (on
-   Temple-Ascent a crossing of the bridge).
+3. Draws one planned episode per terrain, top-down on the terrain's elevation and from the side (on
+   Temple-Ascent a climb of the stairs).
 4. Evaluates the shipped Gait Controller tracking crawl plans in physics on Flat-World at the
    real robot's 40 N m torque limit, beside zero actions (the default stance held) and the
    model-based controller on the same plans and starts, with the honest foothold metric
@@ -33,8 +33,8 @@ from deepgait_warp.errors import UserInputError
 from deepgait_warp.io_utils import atomic_write_text
 
 PLANNER_TERRAINS = ("flat_world", "temple_ascent")
-# The episode drawn per terrain: a crossing the planner makes (Temple-Ascent: the bridge).
-PLOTTED_SECTION = {"temple_ascent": ("--section", "bridge")}
+# The episode drawn per terrain: a crossing the planner makes (Temple-Ascent: the stairs up).
+PLOTTED_SECTION = {"temple_ascent": ("--section", "stairs_up")}
 CONTROLLER_TERRAIN = "flat_world"
 CONTROLLER_ROBOTS = 16
 # The hierarchy's rows: (terrain, section); the first is recorded.
