@@ -11,8 +11,8 @@ shoulders, their heights read from the raster. A draw is valid when every foot s
 ground (the ring probe of the foothold reward reads no height difference above 1 cm) that is
 not a gap (above ``floor_z_m`` and within ``gap_depth_m`` of the start's ground); invalid rows
 are redrawn (start, goal, attitude and feet), so no robot starts over a gap or an edge. With the
-action's ``attitude_reference`` "feet" the attitude is then tilted by the plane through the four
-feet (as the decoding tilts every proposal). The base height is clamped into every foot's reach
+action's ``attitude_reference`` "ground" the attitude is then tilted with the ground's slope
+under the feet (``support.ground_tilt``, as the decoding tilts every proposal). The base height is clamped into every foot's reach
 range (in the base frame), and with the env's transition check a draw
 must also be able to stand still (the phase to itself is feasible): "reachable standing positions".
 """
@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from deepgait_warp.frames import base_to_world, rpy_to_matrix
+from deepgait_warp.frames import base_to_world, rpy_to_matrix, world_to_base
 from deepgait_warp.planner.config import ActionConfig, EpisodeConfig
 from deepgait_warp.planner.state import PhaseBatch
 from deepgait_warp.planner.support import base_point_at, ground_tilt, reach_box
@@ -161,7 +161,7 @@ class EpisodeSampler:
         lower, upper = reach_box(feet, torch.ones(n, 4, dtype=torch.bool), rot)
         z_lo, z_hi = lower[:, 2] + REACH_MARGIN_M, upper[:, 2] - REACH_MARGIN_M
         nominal = torch.cat([start[:, :2], (z.mean(1) + cfg.nominal_base_height_m)[:, None]], -1)
-        nominal_base_z = torch.einsum("nj,nj->n", rot[:, :, 2], nominal)  # (Rᵀ·p)_z
+        nominal_base_z = world_to_base(rot, nominal)[:, 2]  # the nominal base's height in its own frame
         base_z = base_point_at(start[:, :2], torch.minimum(torch.maximum(nominal_base_z, z_lo), z_hi), rot)
         valid &= z_lo <= z_hi
         timing = torch.stack([self._uniform((n,), *self.action_cfg.t_elapsed_range_s),

@@ -19,7 +19,7 @@ from deepgait_warp.robot.reach import DEFAULT_REACH
 # Feet in counter-clockwise order seen from above: LF, LH, RH, RF (indices into LF RF LH RH).
 _CCW = (0, 2, 3, 1)
 _BOX = DEFAULT_REACH.com_box_rel_foot()
-# The steepest ground tilt the base follows (Temple-Ascent's stairs: ~0.3 rad between treads).
+# The steepest ground tilt the base follows (Temple-Ascent's flights: atan(0.12 / 0.30) = 0.38 rad).
 MAX_TILT_RAD = 0.45
 
 
