@@ -29,7 +29,7 @@ import torch
 from tensordict import TensorDict
 
 from deepgait_warp.cli_types import int_at_least
-from deepgait_warp.config import to_dict
+from deepgait_warp.errors import UserInputError
 from deepgait_warp.learning.checkpoint import build_actor, load_checkpoint, save_checkpoint
 from deepgait_warp.learning.run_config import env_table_of
 from deepgait_warp.planner.baselines import HeightmapCrawl
@@ -67,8 +67,18 @@ def main() -> int:
     args = parser.parse_args()
     if args.seed == 7:
         parser.error("--seed: 7 is the held-out evaluation seed; expected another")
-
-    state = load_checkpoint(args.init)
+    if not args.std > 0.0:
+        parser.error(f"--std: {args.std:g} is not allowed; expected a positive standard deviation")
+    if not args.out.endswith(".pt"):
+        parser.error(f"--out: {args.out!r} must end in .pt")
+    try:
+        state = load_checkpoint(args.init)
+        if state["meta"].get("kind") != "planner":
+            raise UserInputError(f"--init: {args.init!r} is a {state['meta'].get('kind')!r} checkpoint; expected a planner one")
+        select_sections(load_env_terrain(env_config_for(state["meta"], env_table_of(state["meta"], "planner")["terrain"], 1, 0)),
+                        args.sections)
+    except UserInputError as exc:
+        parser.exit(2, f"{parser.prog}: error: {exc}\n")
     meta = state["meta"]
     terrain_name = env_table_of(meta, "planner")["terrain"]
     torch.manual_seed(args.seed)
