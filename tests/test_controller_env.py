@@ -137,6 +137,17 @@ def test_tracking_summary_counts_falls_per_minute():
     assert 0.0 <= s["contact_schedule_agreement"] <= 1.0
 
 
+def test_step_extras_say_why_a_robot_fell():
+    """The deployment splits falls by cause from these flags (deployment/outcomes.py)."""
+    env, be = make_env(n=3, episode_length_s=10.0)
+    be.collision[1] = True
+    be.rot[2] = rpy_to_matrix(torch.tensor([[1.2, 0.0, 0.0]]))[0]      # rolled 69 deg
+    _, _, done, extras = env.step(torch.zeros(3, 12))
+    assert done.tolist() == [False, True, True]
+    assert extras["body_contact"].tolist() == [False, True, False]
+    assert extras["tipped_over"].tolist() == [False, False, True]
+
+
 def test_runs_on_the_simulation_core():
     pytest.importorskip("mujoco")
     torch.manual_seed(0)

@@ -75,6 +75,21 @@ def test_a_goal_at_the_start_is_reached_at_once_without_a_fall():
     assert h.env.counting.eq(0).all()                      # ended episodes leave the metrics
 
 
+def test_a_robot_that_tips_over_ends_as_fallen_with_its_cause():
+    from deepgait_warp.deployment.outcomes import TIPPED_OVER
+    from deepgait_warp.frames import rpy_to_quat
+
+    h = _hierarchy()
+    env = h.env
+    ids = torch.tensor([0])
+    rolled = rpy_to_quat(torch.tensor([[1.25, 0.0, 0.0]]))                 # 72 deg, past the 60 deg limit
+    env.physics.reset(ids, env.state.base_pos_w[:1].clone(), rolled, env.state.joint_pos[:1].clone())
+    env.state = env.physics.read_state()
+    h.step()
+    assert h.outcome.tolist() == [FELL, RUNNING]
+    assert h.fall_cause.tolist() == [TIPPED_OVER, -1]
+
+
 def test_rejected_proposals_become_stances_and_end_the_episode_as_infeasible():
     def reject_all(prev, nxt):
         return torch.full((prev.num,), LP_INFEASIBLE, dtype=torch.long)
@@ -158,6 +173,7 @@ def test_run_writes_its_table_and_result(tmp_path, capsys):
     assert (row["planner"], row["controller"], row["episodes"]) == ("policy", "planned_base", 2)
     assert 0.0 <= row["esr"] <= 1.0 and 0.0 <= row["planner_only_esr"] <= 1.0
     assert row["esr"] + row["fell_rate"] + row["infeasible_rate"] + row["time_out_rate"] == pytest.approx(1.0)
+    assert row["fell_tipped_over_rate"] + row["fell_body_contact_rate"] == pytest.approx(row["fell_rate"])
     assert json.loads((out / "result.json").read_text())["rows"] == result["rows"]
     assert "| all episodes | policy | planned_base | 2 |" in (out / "table.md").read_text()
 

@@ -129,7 +129,8 @@ def test_section_table_as_json_on_a_held_out_seed(capsys):
 # Regression floors for the shipped planners, per section (held-out seed, LP transitions). They
 # sit a few points under the measured figures at 300 episodes (docs/results.md, "Stairs in the
 # LP": 100 % flat; Random-Stairs steps up / down / level 88.3 / 89.7 / 97.3 % under the base-frame
-# CoM box, not retrained for it; Temple-Ascent stairs up / down and bridge 92.7 / 92.7 / 92.3 %),
+# CoM box, not retrained for it; Temple-Ascent stairs up / down and bridge 91.0 / 93.7 / 94.3 % with
+# the three-foot support margin, "Why the hierarchy falls on Temple-Ascent"),
 # so a change that costs a policy its crossings fails CI. Temple-Ascent's gaps and stepping
 # stones are at 0 % and have no floor yet.
 SECTION_ESR_FLOORS = {

@@ -82,7 +82,7 @@ def test_zero_actions_on_stairs_propose_a_pitched_reachable_stance():
 
 def test_policies_decode_as_their_metadata_says():
     """A policy's metadata names its decoding; one trained before the fields existed decodes level,
-    with the stance-only neutral base (how it was trained)."""
+    with the stance-only neutral base and no three-foot margin (how it was trained)."""
     from deepgait_warp.config import to_dict
     from deepgait_warp.planner.config import default_config
     from deepgait_warp.planner.evaluate import env_config_for
@@ -91,10 +91,12 @@ def test_policies_decode_as_their_metadata_says():
     meta = {"kind": "planner", "env_config": table}
     cfg = env_config_for(meta, "temple_ascent", 4, 7)
     assert (cfg.action.attitude_reference, cfg.action.neutral_base_reach) == ("ground", "both_phases")
+    assert cfg.action.three_foot_margin_m == 0.06
     old = dict(table, action={k: v for k, v in table["action"].items()
-                              if k not in ("attitude_reference", "neutral_base_reach")})
+                              if k not in ("attitude_reference", "neutral_base_reach", "three_foot_margin_m")})
     cfg = env_config_for({"kind": "planner", "env_config": old}, "temple_ascent", 4, 7)
     assert (cfg.action.attitude_reference, cfg.action.neutral_base_reach) == ("level", "stance")
+    assert cfg.action.three_foot_margin_m == 0.0
 
 
 def test_the_clone_script_refuses_bad_input_in_one_line(tmp_path):

@@ -153,7 +153,8 @@ class ControllerEnv(VecEnv):
         log = self._log(step_means, r_td)
 
         done = flags["done"]
-        extras = {"time_outs": flags["time_out"], "log": log}
+        extras = {"time_outs": flags["time_out"], "tipped_over": flags["attitude"], "body_contact": flags["contact"],
+                  "log": log}
         done_ids = done.nonzero().squeeze(1)
         if done_ids.numel():
             extras["episode"] = self._episode_summary(done_ids, flags)

@@ -29,7 +29,7 @@ from deepgait_warp.config import to_dict
 from deepgait_warp.controller.config import ControllerEnvConfig
 from deepgait_warp.deployment.config import DeploymentConfig
 from deepgait_warp.deployment.hierarchy import Hierarchy
-from deepgait_warp.deployment.outcomes import FELL, INFEASIBLE, REACHED, TIME_OUT
+from deepgait_warp.deployment.outcomes import BODY_CONTACT, FELL, INFEASIBLE, REACHED, TIME_OUT, TIPPED_OVER
 from deepgait_warp.errors import UserInputError
 
 # Planners by name ("policy": the learned one) and controllers by name, in table order.
@@ -110,6 +110,8 @@ def run_row(planner, controller, planner_cfg, view, section, budget: int, seed: 
         "episodes": n,
         "esr": float(reached.float().mean()),
         "fell_rate": float((outcome == FELL).float().mean()),
+        "fell_tipped_over_rate": float((out["fall_cause"].cpu() == TIPPED_OVER).float().mean()),
+        "fell_body_contact_rate": float((out["fall_cause"].cpu() == BODY_CONTACT).float().mean()),
         "infeasible_rate": float((outcome == INFEASIBLE).float().mean()),
         "time_out_rate": float((outcome == TIME_OUT).float().mean()),
         "lp_rejections_per_episode": float(out["rejections"].float().mean()),
@@ -193,14 +195,16 @@ def format_table(result: dict) -> str:
              + (f", shank {result['shank_length_m']:.3f} m" if result.get("shank_length_m") else ""),
              "",
              "| section | planner | controller | episodes | physics ESR % | planner-only ESR % | gap (points) "
-             "| fell % | infeasible % | time-out % | LP rejections / ep | footholds within 5 cm % | time to goal s |",
+             "| fell % (tipped over / body contact) | infeasible % | time-out % | LP rejections / ep "
+             "| footholds within 5 cm % | time to goal s |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
         gap = r.get("esr_gap")
         t = r["mean_time_to_goal_s"]
         lines.append(f"| {r['section']} | {r['planner']} | {r['controller']} | {r['episodes']} | {_pct(r['esr'])} "
                      f"| {_pct(r.get('planner_only_esr'))} | {'-' if gap is None else f'{100 * gap:.1f}'} "
-                     f"| {_pct(r['fell_rate'])} | {_pct(r['infeasible_rate'])} | {_pct(r['time_out_rate'])} "
+                     f"| {_pct(r['fell_rate'])} ({_pct(r.get('fell_tipped_over_rate'))} / {_pct(r.get('fell_body_contact_rate'))}) "
+                     f"| {_pct(r['infeasible_rate'])} | {_pct(r['time_out_rate'])} "
                      f"| {r['lp_rejections_per_episode']:.2f} | {_pct(r['footholds_within_5cm'])} "
                      f"| {'-' if t is None else f'{t:.1f}'} |")
     return "\n".join(lines)

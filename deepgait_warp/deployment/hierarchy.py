@@ -38,7 +38,7 @@ from deepgait_warp.controller.env import ControllerEnv
 from deepgait_warp.controller.phase_plan import PhasePlan
 from deepgait_warp.controller.physics import SimPhysics
 from deepgait_warp.deployment.config import DeploymentConfig
-from deepgait_warp.deployment.outcomes import FELL, INFEASIBLE, REACHED, RUNNING, TIME_OUT
+from deepgait_warp.deployment.outcomes import BODY_CONTACT, FELL, INFEASIBLE, REACHED, RUNNING, TIME_OUT, TIPPED_OVER
 from deepgait_warp.frames import base_to_world, matrix_to_rpy, rotate_xy_by_yaw, rpy_to_matrix, yaw_to_quat
 from deepgait_warp.planner.actions import decode_actions, neutral_base
 from deepgait_warp.planner.config import PlannerEnvConfig
@@ -105,6 +105,9 @@ class Hierarchy:
         self.reference_accepts = torch.zeros(n, dtype=torch.long, device=self.device)  # checked on the plan
         self.gen = torch.Generator(device=self.device).manual_seed(int(seed))
         self.end_time_s = torch.full((n,), math.nan, device=self.device)
+        # How a fall ended (FALL_CAUSES): the base tipped beyond the attitude limit, or (upright) a
+        # body other than a foot touched the terrain.
+        self.fall_cause = torch.full((n,), -1, dtype=torch.long, device=self.device)
         self.replan_calls = 0
         self.clock_s = 0.0                                 # time since the episodes started
         # The deployment's plan: slot 0 the current phase, one slot per phase of the budget, a held
@@ -178,6 +181,7 @@ class Hierarchy:
         self.obs, _, dones, extras = env.step(self.act(self.obs))
         self.clock_s += env.dt
         fell = self.active & dones & ~extras["time_outs"]
+        self.fall_cause[fell] = torch.where(extras["tipped_over"][fell], TIPPED_OVER, BODY_CONTACT)
         self._finish(fell, FELL)
         dist = (env.state.base_pos_w[:, :2] - self.goal[:, :2]).norm(dim=1)
         self._finish(self.active & (dist <= self.planner_cfg.episode.success_radius_m), REACHED)
@@ -201,7 +205,8 @@ class Hierarchy:
         self._finish(self.active, TIME_OUT)
         return {"outcome": self.outcome.clone(), "end_time_s": self.end_time_s.clone(),
                 "phases": self.phases_used.clone(), "rejections": self.rejections.clone(),
-                "retries": self.retries.clone(), "reference_accepts": self.reference_accepts.clone(), "steps": steps}
+                "retries": self.retries.clone(), "reference_accepts": self.reference_accepts.clone(),
+                "fall_cause": self.fall_cause.clone(), "steps": steps}
 
     def _finish(self, mask: torch.Tensor, outcome: int) -> None:
         if not bool(mask.any()):

@@ -8,3 +8,9 @@ TIME_OUT = 4     # the phase budget (or the wall-clock limit of the episode) ran
 
 OUTCOME_NAMES = {RUNNING: "running", REACHED: "reached", FELL: "fell", INFEASIBLE: "infeasible",
                  TIME_OUT: "time_out"}
+
+# Why a fall (FELL) ended the episode; -1 for episodes that did not fall.
+TIPPED_OVER = 0   # the base tilted beyond the attitude limit (60 deg)
+BODY_CONTACT = 1  # upright, a body other than a foot (base, hip, thigh, shank) touched the terrain
+
+FALL_CAUSE_NAMES = {TIPPED_OVER: "tipped_over", BODY_CONTACT: "body_contact"}

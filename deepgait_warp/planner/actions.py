@@ -140,6 +140,9 @@ def decode_actions(
     reach_contacts = contacts | current.contacts if cfg.neutral_base_reach == "both_phases" else contacts
     base_xy, base_z = neutral_base(feet, contacts, rpy_to_matrix(euler), reach_contacts=reach_contacts)
     new_xy = base_xy + rotate_xy_by_yaw(offset, new_yaw)
+    if cfg.three_foot_margin_m > 0.0:
+        new_xy = keep_inside_triangle(new_xy, feet, contacts, rpy_to_matrix(euler), reach_contacts,
+                                      cfg.three_foot_margin_m)
     position = torch.cat([new_xy, (base_z + height).unsqueeze(-1)], -1)
     velocity = torch.cat([rotate_xy_by_yaw(vel_local, new_yaw), vel_z.unsqueeze(-1)], -1)
 
@@ -153,6 +156,33 @@ def decode_actions(
         t_switch=t_switch,
     )
     return proposal, {"config_index": config_index, "landing": landing, "lifting": lifting}
+
+
+def keep_inside_triangle(xy: torch.Tensor, feet: torch.Tensor, contacts: torch.Tensor, rotation: torch.Tensor,
+                         reach_contacts: torch.Tensor, margin_m: float) -> torch.Tensor:
+    """(N,2) world ``xy`` of rows with exactly three stance feet (of feet (N,4,3)) moved towards
+    the point of the ``reach_contacts`` feet's reach box (base attitude ``rotation``) deepest inside
+    the triangle, until it lies ``margin_m`` inside the triangle (as deep as that point where it is
+    less); other rows, and rows whose box is empty, unchanged. The margin is concave and the box
+    convex along the segment, so the step λ = (target − m(xy)) / (m(deepest) − m(xy)) reaches the
+    target and leaves a base that was in the box inside it."""
+    three = contacts.sum(1) == 3
+    if not bool(three.any()):
+        return xy
+    lower, upper = reach_box(feet, reach_contacts, rotation)
+    rows = (three & (lower[:, :2] <= upper[:, :2]).all(1)).nonzero().squeeze(1)
+    if rows.numel() == 0:
+        return xy
+    f, c, rot = feet[rows], contacts[rows], rotation[rows].to(feet)
+    deepest = _most_stable_in_box(f, c, rot, lower[rows], upper[rows], xy[rows])
+    depth = support_margin_m(deepest, f[..., :2], c)
+    now = support_margin_m(xy[rows], f[..., :2], c)
+    target = depth.clamp(max=margin_m)
+    lam = ((target - now) / (depth - now).clamp_min(1e-9)).clamp(0.0, 1.0)
+    move = (now < target).unsqueeze(-1)
+    out = xy.clone()
+    out[rows] = torch.where(move, xy[rows] + lam.unsqueeze(-1) * (deepest - xy[rows]), xy[rows])
+    return out
 
 
 def neutral_base(feet: torch.Tensor, contacts: torch.Tensor, rotation: torch.Tensor,

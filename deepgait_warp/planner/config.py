@@ -51,6 +51,13 @@ class ActionConfig:
     # stance feet: a lifting foot carries the base until it lifts, so the proposed base must lie in
     # its reach too) or "stance" (the proposed stance only, the planners shipped before 18 Dec 2026).
     neutral_base_reach: str = field(default="both_phases", metadata=bounds(choices=("both_phases", "stance")))
+    # The base of a three-foot phase is moved (straight towards the point of the legs' reach box
+    # deepest inside the support triangle) until it lies at least this far inside the triangle, or
+    # as deep as that point where it is less; 0: the base stays where the offset puts it.
+    # A base 3-4 cm inside its triangle is feasible in the LP but tips over in physics under the
+    # controller's tracking error (docs/deployment.md, "Support margin"). Planners trained before
+    # 21 Dec 2026 decode without it (0), as their metadata says.
+    three_foot_margin_m: float = field(default=0.06, metadata=bounds(0.0, 0.2))
     # Base velocity at the phase instant, in the new base yaw frame.
     velocity_x_range_m_s: tuple[float, float] = field(default=(-0.4, 0.4), metadata=bounds(-3.0, 3.0))
     velocity_y_range_m_s: tuple[float, float] = field(default=(-0.25, 0.25), metadata=bounds(-3.0, 3.0))

@@ -19,8 +19,10 @@ from deepgait_warp.planner.config import PlannerEnvConfig, default_config
 from deepgait_warp.transition_status import INFEASIBLE, SOLVER_FAILED
 
 
-# The decoding of base attitude and neutral base before 18 Dec 2026 (planner/config.py: ActionConfig).
-PRE_GROUND_DECODING = {"attitude_reference": "level", "neutral_base_reach": "stance"}
+# Decoding fields a policy's metadata may lack, with the values they had before they existed
+# (planner/config.py: ActionConfig): base attitude and neutral base before 18 Dec 2026, the
+# three-foot support margin before 21 Dec 2026.
+LEGACY_DECODING = {"attitude_reference": "level", "neutral_base_reach": "stance", "three_foot_margin_m": 0.0}
 
 
 def env_config_for(meta: dict | None, terrain: str, num_envs: int, seed: int, **overrides) -> PlannerEnvConfig:
@@ -35,7 +37,7 @@ def env_config_for(meta: dict | None, terrain: str, num_envs: int, seed: int, **
             data[key] = trained[key]
     if "action" in trained:
         # A policy trained before these decoding fields existed decoded the older way.
-        data["action"] = {**PRE_GROUND_DECODING, **data["action"]}
+        data["action"] = {**LEGACY_DECODING, **data["action"]}
     if trained.get("terrain") == terrain and "episode" in trained:
         data["episode"] = trained["episode"]
     if trained.get("terrain") == terrain and "terrain_seed" in trained:
