@@ -29,7 +29,7 @@ from deepgait_warp.config import to_dict
 from deepgait_warp.controller.config import ControllerEnvConfig
 from deepgait_warp.deployment.config import DeploymentConfig
 from deepgait_warp.deployment.hierarchy import Hierarchy
-from deepgait_warp.deployment.outcomes import BODY_CONTACT, FELL, INFEASIBLE, REACHED, TIME_OUT, TIPPED_OVER
+from deepgait_warp.deployment.outcomes import FALL_CAUSE_NAMES, FELL, INFEASIBLE, REACHED, TIME_OUT
 from deepgait_warp.errors import UserInputError
 
 # Planners by name ("policy": the learned one) and controllers by name, in table order.
@@ -110,8 +110,8 @@ def run_row(planner, controller, planner_cfg, view, section, budget: int, seed: 
         "episodes": n,
         "esr": float(reached.float().mean()),
         "fell_rate": float((outcome == FELL).float().mean()),
-        "fell_tipped_over_rate": float((out["fall_cause"].cpu() == TIPPED_OVER).float().mean()),
-        "fell_body_contact_rate": float((out["fall_cause"].cpu() == BODY_CONTACT).float().mean()),
+        **{f"fell_{name}_rate": float((out["fall_cause"].cpu() == code).float().mean())
+           for code, name in FALL_CAUSE_NAMES.items()},
         "infeasible_rate": float((outcome == INFEASIBLE).float().mean()),
         "time_out_rate": float((outcome == TIME_OUT).float().mean()),
         "lp_rejections_per_episode": float(out["rejections"].float().mean()),

@@ -105,7 +105,7 @@ class Hierarchy:
         self.reference_accepts = torch.zeros(n, dtype=torch.long, device=self.device)  # checked on the plan
         self.gen = torch.Generator(device=self.device).manual_seed(int(seed))
         self.end_time_s = torch.full((n,), math.nan, device=self.device)
-        # How a fall ended (FALL_CAUSES): the base tipped beyond the attitude limit, or (upright) a
+        # How a fall ended (outcomes.FALL_CAUSE_NAMES): the base tipped beyond the attitude limit, or (upright) a
         # body other than a foot touched the terrain.
         self.fall_cause = torch.full((n,), -1, dtype=torch.long, device=self.device)
         self.replan_calls = 0

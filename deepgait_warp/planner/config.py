@@ -53,10 +53,10 @@ class ActionConfig:
     neutral_base_reach: str = field(default="both_phases", metadata=bounds(choices=("both_phases", "stance")))
     # The base of a three-foot phase is moved (straight towards the point of the legs' reach box
     # deepest inside the support triangle) until it lies at least this far inside the triangle, or
-    # as deep as that point where it is less; 0: the base stays where the offset puts it.
-    # A base 3-4 cm inside its triangle is feasible in the LP but tips over in physics under the
-    # controller's tracking error (docs/deployment.md, "Support margin"). Planners trained before
-    # 21 Dec 2026 decode without it (0), as their metadata says.
+    # as deep as that point where it is less; 0: the base stays where the offset puts it. The LP
+    # accepts bases at a triangle's edge that a quasi-statically balancing controller tips over
+    # (docs/deployment.md, "Support margin"). A policy whose metadata lacks the field decodes
+    # without it (planner/evaluate.py: LEGACY_DECODING).
     three_foot_margin_m: float = field(default=0.06, metadata=bounds(0.0, 0.2))
     # Base velocity at the phase instant, in the new base yaw frame.
     velocity_x_range_m_s: tuple[float, float] = field(default=(-0.4, 0.4), metadata=bounds(-3.0, 3.0))
