@@ -23,8 +23,6 @@ import math
 import sys
 import time
 
-import torch
-
 from deepgait_warp.config import to_dict
 from deepgait_warp.controller.config import ControllerEnvConfig
 from deepgait_warp.deployment.config import DeploymentConfig
