@@ -34,6 +34,7 @@ COMMAND_MODULES = [
     "deepgait_warp.learning.commands",
     "deepgait_warp.planner.commands",
     "deepgait_warp.controller.commands",
+    "deepgait_warp.controller.record",
     "deepgait_warp.deployment.commands",
     "deepgait_warp.demo",
 ]

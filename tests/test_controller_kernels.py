@@ -118,7 +118,7 @@ def test_observation_kernel_matches_the_torch_reference():
     assert float(ref.abs().max()) == pytest.approx(cfg.obs_scale.clip)   # clipping exercised
 
 
-@pytest.mark.parametrize("backend", ["mujoco_c", "mujoco_warp"])
+@pytest.mark.parametrize("backend", ["mujoco_c", "mujoco_warp", "newton"])
 def test_state_kernel_matches_the_sim_properties(backend):
     from deepgait_warp.robot.model import NON_FOOT_GEOMS
     from deepgait_warp.sim import Sim

@@ -25,6 +25,9 @@ REFERENCE_LOCK = ROOT / "requirements-reference-lock.txt"
 # The reference extra's Python modules (hpp-bezier-com-traj and what it imports), and the one
 # module allowed to import them (in a child process, see its doc).
 REFERENCE_MODULES = {"hpp_bezier_com_traj", "hpp_centroidal_dynamics", "ndcurves"}
+# The record extra's modules (PyAV, usd-core) and the only files that may import them.
+RECORD_MODULES = {"av": "av", "pxr": "usd-core"}
+RECORD_IMPORTERS = {"controller/video.py", "controller/record.py"}
 REFERENCE_IMPORTER = "feasibility/reference.py"
 
 # Runtime dependencies that no module imports by name: the code reaches them through another package.
@@ -240,10 +243,24 @@ def test_only_reference_py_imports_the_reference_and_it_is_declared_in_the_extra
             assert providers and providers <= reference_tree, f"{module} is provided by {providers}, not the extra"
 
 
+def test_the_record_extra_declares_what_the_recorders_import():
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    declared = {canonicalize_name(Requirement(r).name) for r in project["optional-dependencies"]["record"]}
+    found = {m: f for m, f in _third_party_imports(ROOT / "deepgait_warp").items() if m in RECORD_MODULES}
+    assert set(found) == set(RECORD_MODULES), f"the recorders import {sorted(found)}; update RECORD_MODULES"
+    elsewhere = {m: sorted(f - RECORD_IMPORTERS) for m, f in found.items() if f - RECORD_IMPORTERS}
+    assert not elsewhere, f"only {sorted(RECORD_IMPORTERS)} may import the record extra's modules: {elsewhere}"
+    assert declared == {canonicalize_name(d) for d in RECORD_MODULES.values()}
+    record_lock = _lock_pins(ROOT / "requirements-record-lock.txt")
+    assert set(record_lock) == declared, f"requirements-record-lock.txt pins {sorted(record_lock)}"
+    assert not set(record_lock) & set(_lock_pins(LOCK)), "the record lock repeats a package of the main lock"
+
+
 def test_the_package_declares_what_it_imports_and_imports_what_it_declares():
     runtime, test = _declared()
     declared = {canonicalize_name(r.name) for r in runtime}
-    undeclared, used = _undeclared_and_used(ROOT / "deepgait_warp", declared, skip=REFERENCE_MODULES)
+    undeclared, used = _undeclared_and_used(ROOT / "deepgait_warp", declared,
+                                            skip=REFERENCE_MODULES | set(RECORD_MODULES))
     assert not undeclared, f"imported but not declared in pyproject's dependencies: {undeclared}"
     unused = declared - used - set(USED_THROUGH_ANOTHER_PACKAGE)
     assert not unused, f"declared in pyproject's dependencies but used by no module: {sorted(unused)}"

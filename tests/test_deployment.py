@@ -194,7 +194,7 @@ def test_run_records_a_gif_and_a_trajectory_file(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("flag, value, message", [
-    ("--record", "walk.mp4", "--record: 'walk.mp4' must end in .gif"),
+    ("--record", "walk.avi", "--record: 'walk.avi' must end in .mp4 or .gif"),
     ("--trajectory", "walk.csv", "--trajectory: 'walk.csv' must end in .npz"),
     ("--record", "{file}/walk.gif", "cannot be written"),
 ])

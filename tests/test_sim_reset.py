@@ -1,4 +1,4 @@
-"""Per-robot resets and model parameters (base mass, shank length) on the MuJoCo C backend."""
+"""Per-robot resets and model parameters (base mass, shank length); the subset reset on every backend."""
 
 import mujoco
 import numpy as np
@@ -7,7 +7,7 @@ import torch
 
 from deepgait_warp.robot.anymal_b import ANYMAL_B
 from deepgait_warp.robot.kinematics import forward_kinematics
-from deepgait_warp.sim import Sim
+from deepgait_warp.sim import BACKENDS, Sim
 
 LEGS_MASS = ANYMAL_B.total_mass_kg - ANYMAL_B.base.mass_kg
 
@@ -23,17 +23,18 @@ def _state(sim):
     return sim.backend.qpos.clone(), sim.backend.qvel.clone(), sim.backend.sensordata.clone()
 
 
-def test_reset_subset_leaves_others_bitwise_unchanged(stairs):
-    a = Sim(stairs, 6, seed=3)
-    b = Sim(stairs, 6, seed=3)
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_reset_subset_leaves_others_bitwise_unchanged(stairs, backend):
+    a = Sim(stairs, 6, seed=3, backend=backend)
+    b = Sim(stairs, 6, seed=3, backend=backend)
     rng = np.random.default_rng(0)
     for _ in range(20):
-        t = a.spawn_joint_pos + torch.as_tensor(rng.uniform(-0.2, 0.2, (6, 12)))
+        t = a.spawn_joint_pos + torch.as_tensor(rng.uniform(-0.2, 0.2, (6, 12)), dtype=a.dtype)
         a.step_control(t)
         b.step_control(t)
     before = _state(a)
     ids = [1, 4]
-    a.reset(ids, base_position=a.spawn_pos_w[ids] + torch.tensor([0.0, 0.0, 0.1], dtype=torch.float64),
+    a.reset(ids, base_position=a.spawn_pos_w[ids] + torch.tensor([0.0, 0.0, 0.1], dtype=a.dtype),
             base_yaw=[0.3, -0.3], base_mass_kg=[20.0, 14.0], shank_length_m=[0.31, 0.36])
     after = _state(a)
     others = [0, 2, 3, 5]
@@ -41,7 +42,7 @@ def test_reset_subset_leaves_others_bitwise_unchanged(stairs):
         assert torch.equal(x[others], y[others])
     assert not torch.equal(before[0][ids], after[0][ids])
     for _ in range(20):
-        t = a.spawn_joint_pos + torch.as_tensor(rng.uniform(-0.2, 0.2, (6, 12)))
+        t = a.spawn_joint_pos + torch.as_tensor(rng.uniform(-0.2, 0.2, (6, 12)), dtype=a.dtype)
         a.step_control(t)
         b.step_control(t)
     for x, y in zip(_state(a), _state(b)):

@@ -9,7 +9,7 @@ import torch
 
 from deepgait_warp import frames
 from deepgait_warp.robot.anymal_b import LEG_NAMES
-from deepgait_warp.sim import Sim, SimulationError, pd_torque
+from deepgait_warp.sim import BACKENDS, Sim, SimulationError, pd_torque
 
 FLAT_POS = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [0.0, 3.0, 0.0]])
 
@@ -21,12 +21,13 @@ def flat():
     return load_terrain("flat_world", seed=0)
 
 
-def test_standing_reads_four_contacts_and_weight(flat):
-    sim = Sim(flat, 3, base_positions=FLAT_POS, base_yaws=[0.0, 1.0, -2.0])
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_standing_reads_four_contacts_and_weight(flat, backend):
+    sim = Sim(flat, 3, base_positions=FLAT_POS, base_yaws=[0.0, 1.0, -2.0], backend=backend)
     for _ in range(50):
         sim.step_control(sim.spawn_joint_pos)
     assert sim.foot_contact.all() and not sim.base_collision.any()
-    weight = sim.backend.models[0].body_mass.sum() * 9.81
+    weight = sim.backend.layout.total_mass_kg * 9.81
     fz = sim.foot_contact_force_w[..., 2].sum(dim=1)
     assert torch.allclose(fz, torch.full_like(fz, weight), rtol=0.03)
     assert torch.allclose(sim.foot_contact_force, sim.foot_contact_force_w.norm(dim=-1))
@@ -34,8 +35,9 @@ def test_standing_reads_four_contacts_and_weight(flat):
     assert (sim.foot_pos_w[..., 2] - 0.031).abs().max() < 0.01
 
 
-def test_lifted_foot_reads_no_contact(flat):
-    sim = Sim(flat, 2, base_positions=FLAT_POS[:2])
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_lifted_foot_reads_no_contact(flat, backend):
+    sim = Sim(flat, 2, base_positions=FLAT_POS[:2], backend=backend)
     q = sim.spawn_joint_pos.clone()
     q[0, 1] += 0.8  # LF hip flexes forward
     q[0, 2] -= 1.2  # LF knee folds: foot about 0.15 m up
@@ -49,8 +51,9 @@ def test_lifted_foot_reads_no_contact(flat):
     assert not sim.base_collision.any()
 
 
-def test_robot_on_its_back_reads_base_collision(flat):
-    sim = Sim(flat, 2, base_positions=FLAT_POS[:2])
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_robot_on_its_back_reads_base_collision(flat, backend):
+    sim = Sim(flat, 2, base_positions=FLAT_POS[:2], backend=backend)
     upside_down = torch.tensor([[0.0, 1.0, 0.0, 0.0]], dtype=torch.float64)  # 180 deg about x
     sim.reset([0], base_position=[[0.0, 0.0, 0.35]], base_quat=upside_down)
     for _ in range(100):

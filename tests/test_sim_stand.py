@@ -2,14 +2,16 @@
 
 Flat ground, a random_stairs tread, across a random_stairs step edge (front and hind feet
 on different treads) and on temple_ascent's stepping stones: base height within 3 cm of the
-nominal stance height above the feet's ground, no falls, foot penetration under 1 cm.
+nominal stance height above the feet's ground, no falls, foot penetration under 1 cm; on every
+physics backend.
 """
 
 import numpy as np
+import pytest
 import torch
 
 from deepgait_warp.robot.kinematics import default_stance, forward_kinematics, nominal_stance_height_m
-from deepgait_warp.sim import Sim
+from deepgait_warp.sim import BACKENDS, Sim
 from deepgait_warp.sim.world import ground_height_at
 from deepgait_warp.terrain import load_terrain
 
@@ -24,12 +26,12 @@ def feet_ground(terrain, pos, yaw):
     return ground_height_at(terrain, np.stack([fx, fy], -1))
 
 
-def stand(terrain, pos, yaw, seconds=5.0):
-    sim = Sim(terrain, len(pos), base_positions=pos, base_yaws=yaw)
-    g = torch.as_tensor(feet_ground(terrain, pos, yaw).mean(axis=1))
-    hmin = torch.full((len(pos),), 9.0, dtype=torch.float64)
+def stand(terrain, pos, yaw, backend, seconds=5.0):
+    sim = Sim(terrain, len(pos), base_positions=pos, base_yaws=yaw, backend=backend)
+    g = torch.as_tensor(feet_ground(terrain, pos, yaw).mean(axis=1), dtype=sim.dtype)
+    hmin = torch.full((len(pos),), 9.0, dtype=sim.dtype)
     hmax = -hmin.clone()
-    pen = torch.zeros(len(pos), dtype=torch.float64)
+    pen = torch.zeros(len(pos), dtype=sim.dtype)
     collided = torch.zeros(len(pos), dtype=torch.bool)
     for i in range(int(round(seconds / sim.control_dt_s))):
         sim.step_control(sim.spawn_joint_pos)
@@ -53,10 +55,11 @@ def check(r):
     assert (r["upright"] > 0.99).all()
 
 
-def test_stand_flat():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_stand_flat(backend):
     t = load_terrain("flat_world", seed=0)
     pos, yaw = t.sample_standing_poses(np.random.default_rng(0), 8)
-    check(stand(t, pos, yaw))
+    check(stand(t, pos, yaw, backend))
 
 
 def _poses(t, n_want, accept, region=None, seed=0, n_draw=600):
@@ -67,14 +70,16 @@ def _poses(t, n_want, accept, region=None, seed=0, n_draw=600):
     return pos[keep], yaw[keep], g[keep]
 
 
-def test_stand_on_random_stairs_tread():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_stand_on_random_stairs_tread(backend):
     t = load_terrain("random_stairs", seed=0)
     pos, yaw, g = _poses(t, 6, lambda g: np.ptp(g, axis=1) < 1e-9)
     assert (g[:, 0] > t.floor_z_m + 0.1).all()
-    check(stand(t, pos, yaw))
+    check(stand(t, pos, yaw, backend))
 
 
-def test_stand_across_a_step_edge():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_stand_across_a_step_edge(backend):
     t = load_terrain("random_stairs", seed=0)
 
     def across(g):
@@ -86,12 +91,13 @@ def test_stand_across_a_step_edge():
     # downhill legs would be over-stretched, see sim.world.terrain_stance).
     pos, yaw, g = _poses(t, 6, across, n_draw=4000)
     assert (np.abs(g[:, 0] - g[:, 2]) > 0.04).all()  # front and hind feet on different treads
-    check(stand(t, pos, yaw))
+    check(stand(t, pos, yaw, backend))
 
 
-def test_stand_on_temple_stepping_stones():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_stand_on_temple_stepping_stones(backend):
     t = load_terrain("temple_ascent", seed=0)
     pos, yaw = t.sample_standing_poses(np.random.default_rng(0), 6, region="stepping_stones")
     g = feet_ground(t, pos, yaw)
     assert (g > t.floor_z_m + 0.1).all()  # every foot on a stone, not in the pit
-    check(stand(t, pos, yaw))
+    check(stand(t, pos, yaw, backend))

@@ -234,10 +234,15 @@ def default_config(terrain: str = "flat_world", **overrides) -> ControllerEnvCon
 
 
 def with_device(cfg: ControllerEnvConfig, device: str) -> ControllerEnvConfig:
-    """``cfg`` on ``device``; on CUDA the engine is MuJoCo Warp (MuJoCo C runs on the CPU only)."""
+    """``cfg`` on ``device``; an engine that cannot run there (MuJoCo C off the CPU) becomes that
+    device's default engine (``sim.backends.default_backend``: Newton on CUDA)."""
     import dataclasses
 
-    engine = cfg.sim.backend if device == "cpu" else "mujoco_warp"
+    from deepgait_warp.sim.backends import CPU_ONLY_BACKENDS, default_backend
+
+    engine = cfg.sim.backend
+    if device != "cpu" and engine in CPU_ONLY_BACKENDS:
+        engine = default_backend(device)
     return dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, device=device, backend=engine))
 
 

@@ -45,7 +45,9 @@ def register(subparsers) -> None:
     p.add_argument("--shank-scale", type=float, default=1.0,
                    help="shank length as a multiple of the robot's (0.8 to 1.2, default 1; the planner is not told)")
     p.add_argument("--torque-limit-nm", type=float, default=40.0, help="joint torque limit (N m, default 40)")
-    p.add_argument("--record", help="animated GIF of the first row's first robots (camera following each)")
+    p.add_argument("--record", metavar="FILE.mp4|FILE.gif",
+                   help="video of the first row's first robots, camera following each (.mp4 needs the 'record' "
+                        "extra; .gif needs nothing)")
     p.add_argument("--record-robots", type=int_at_least(1), default=2, help="robots shown in --record (default 2)")
     p.add_argument("--trajectory", help="the first row's trajectories as a .npz (deployment/recording.py)")
     p.add_argument("--out", help="folder for table.md and result.json")
@@ -82,13 +84,14 @@ def _controller_config(payload_kg: float, torque_limit_nm: float, shank_scale: f
     return cfg
 
 
-def _writable(path: str | None, suffix: str, flag: str) -> Path | None:
+def _writable(path: str | None, suffixes: str | tuple[str, ...], flag: str) -> Path | None:
     """The output file of ``flag``, checked before any work: its suffix and that its folder can take it."""
     if path is None:
         return None
     p = Path(path)
-    if p.suffix.lower() != suffix:
-        raise UserInputError(f"{flag}: {path!r} must end in {suffix}")
+    suffixes = (suffixes,) if isinstance(suffixes, str) else suffixes
+    if p.suffix.lower() not in suffixes:
+        raise UserInputError(f"{flag}: {path!r} must end in {' or '.join(suffixes)}")
     parent = p.parent if str(p.parent) else Path(".")
     probe = parent
     while not probe.exists():
@@ -151,11 +154,15 @@ def cmd_run(args) -> int:
     out_dir = Path(args.out) if args.out else None
     if out_dir is not None and out_dir.exists() and not out_dir.is_dir():
         raise UserInputError(f"--out: {str(out_dir)!r} is a file; expected a folder")
-    gif = _writable(args.record, ".gif", "--record")
+    from deepgait_warp.controller.video import FRAME_FORMATS, check_frame_path
+
+    video = _writable(args.record, FRAME_FORMATS, "--record")
+    if video is not None:
+        check_frame_path(video)
     npz = _writable(args.trajectory, ".npz", "--trajectory")
     recorders = []
-    if gif is not None:
-        from deepgait_warp.deployment.recording import FrameRecorder
+    if video is not None:
+        from deepgait_warp.controller.video import FrameRecorder
 
         recorders.append(lambda h: FrameRecorder(h, robots=tuple(range(args.record_robots))))
     if npz is not None:
@@ -174,9 +181,9 @@ def cmd_run(args) -> int:
     written = []
     for recorder in attached:
         if hasattr(recorder, "contact_sheet"):
-            recorder.save(gif)
-            written.append(str(gif))
-            sheet = gif.with_suffix(".png")
+            recorder.save(video)
+            written.append(str(video))
+            sheet = video.with_suffix(".png")
             recorder.contact_sheet(sheet)
             written.append(str(sheet))
         else:

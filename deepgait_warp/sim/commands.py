@@ -1,7 +1,9 @@
 """``deepgait sim stand`` and ``deepgait bench sim``.
 
     deepgait sim stand --terrain random_stairs --num-envs 64 --seconds 5 [--backend B] [--device D] [--json]
-    deepgait bench sim --terrain flat_world --num-envs 256 --steps 2000 [--backend B] [--json]
+    deepgait bench sim --terrain flat_world --num-envs 256 --steps 2000 [--backend B | --backend all] [--json]
+
+Without ``--backend`` the device's default engine runs (``sim.backends.default_backend``).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import torch
 from deepgait_warp.cli_output import quiet_stdout
 from deepgait_warp.cli_types import int_at_least
 from deepgait_warp.errors import UserInputError
+from deepgait_warp.sim.backends import CPU_ONLY_BACKENDS, default_backend
 from deepgait_warp.sim.world import BACKENDS, DEFAULT_BACKEND
 
 FALL_DROP_M = 0.15  # a base more than this below its stance height counts as fallen
@@ -30,7 +33,7 @@ def _cpu_threads_for(backend: str, device: str | None):
     tensor op slow (it waits for busy cores): one torch thread while the command runs (restored
     after, for callers of cli.main in the same process)."""
     prev = torch.get_num_threads()
-    if backend == "mujoco_c" and device in (None, "cpu"):
+    if backend in ("mujoco_c", "all") and device in (None, "cpu"):
         torch.set_num_threads(1)
     try:
         yield
@@ -38,9 +41,12 @@ def _cpu_threads_for(backend: str, device: str | None):
         torch.set_num_threads(prev)
 
 
-def _check_common(args) -> None:
-    if args.backend not in BACKENDS:
-        raise UserInputError(f"--backend: {args.backend!r} is unknown; expected one of {', '.join(BACKENDS)}")
+def _check_common(args, allow_all: bool = False) -> None:
+    if args.backend is None:
+        args.backend = default_backend(args.device)
+    allowed = BACKENDS + (("all",) if allow_all else ())
+    if args.backend not in allowed:
+        raise UserInputError(f"--backend: {args.backend!r} is unknown; expected one of {', '.join(allowed)}")
     from deepgait_warp.terrain import list_scenarios
 
     names = list_scenarios()
@@ -48,8 +54,9 @@ def _check_common(args) -> None:
         raise UserInputError(f"--terrain: {args.terrain!r} is unknown; expected one of {', '.join(sorted(names))}")
     if args.device is not None and args.device != "cpu" and not args.device.startswith("cuda"):
         raise UserInputError(f"--device: {args.device!r}; expected 'cpu' or 'cuda[:i]'")
-    if args.backend == "mujoco_c" and args.device not in (None, "cpu"):
-        raise UserInputError(f"--device: backend 'mujoco_c' runs on cpu only; use --backend mujoco_warp for {args.device!r}")
+    if args.backend in CPU_ONLY_BACKENDS and args.device not in (None, "cpu"):
+        raise UserInputError(f"--device: backend {args.backend!r} runs on cpu only; use --backend "
+                             f"{default_backend(args.device)} (or mujoco_warp) for {args.device!r}")
     if args.device and args.device.startswith("cuda") and not torch.cuda.is_available():
         raise UserInputError(f"--device: {args.device!r} requested but no CUDA device is available")
 
@@ -199,19 +206,43 @@ def run_bench(terrain: str, num_envs: int, steps: int, backend: str = DEFAULT_BA
     return out
 
 
+def run_bench_all(terrain: str, num_envs: int, steps: int, device: str | None = None, threads: int = 0) -> dict:
+    """``run_bench`` for every engine that runs on ``device``, one after the other in one process;
+    each rate is a ratio to raw MuJoCo C measured in its own alternating rounds."""
+    on_cpu = device in (None, "cpu")
+    names = [b for b in BACKENDS if on_cpu or b not in CPU_ONLY_BACKENDS]
+    rows = [run_bench(terrain, num_envs, steps, name, device, threads) for name in names]
+    return {"terrain": terrain, "num_envs": num_envs, "device": rows[0]["device"], "backends": rows}
+
+
+def _print_bench(out: dict) -> None:
+    print(f"bench sim: {out['terrain']} ({out['terrain_geoms']} terrain geoms), {out['num_envs']} robots, backend "
+          f"{out['backend']} on {out['device']}" + (f", {out['threads']} threads" if out["threads"] else ""))
+    print(f"  {out['robot_steps_per_s']:.0f} robot-steps/s over {out['physics_steps']} physics steps "
+          f"({out['wall_s']:.2f} s; build {out['build_s']:.2f} s, warm-up {out['warmup_s']:.2f} s)")
+    print(f"  raw MuJoCo C (mj_step, one robot, one thread): {out['raw_mujoco_c_steps_per_s']:.0f} steps/s; "
+          f"ratio {out['ratio_vs_raw']:.2f}")
+    print(f"  Python overhead: {out['python_overhead_per_control_step_ms']:.3f} ms per control step "
+          f"({100 * out['python_overhead_fraction']:.1f} % of the wall time)")
+
+
 def _cmd_bench(args) -> int:
-    _check_common(args)
+    _check_common(args, allow_all=True)
+    if args.backend == "all":
+        out = _run_for_cli(args, run_bench_all, args.terrain, args.num_envs, args.steps, args.device, args.threads)
+        if not args.json:
+            for row in out["backends"]:
+                _print_bench(row)
+            print("| backend | robot-steps/s | raw MuJoCo C steps/s (same rounds) | ratio |")
+            print("|---|---:|---:|---:|")
+            for row in out["backends"]:
+                print(f"| {row['backend']} | {row['robot_steps_per_s']:.0f} | {row['raw_mujoco_c_steps_per_s']:.0f} | "
+                      f"{row['ratio_vs_raw']:.2f} |")
+        return 0
     out = _run_for_cli(args, run_bench, args.terrain, args.num_envs, args.steps, args.backend, args.device,
                        args.threads)
     if not args.json:
-        print(f"bench sim: {out['terrain']} ({out['terrain_geoms']} terrain geoms), {out['num_envs']} robots, backend "
-              f"{out['backend']} on {out['device']}" + (f", {out['threads']} threads" if out["threads"] else ""))
-        print(f"  {out['robot_steps_per_s']:.0f} robot-steps/s over {out['physics_steps']} physics steps "
-              f"({out['wall_s']:.2f} s; build {out['build_s']:.2f} s, warm-up {out['warmup_s']:.2f} s)")
-        print(f"  raw MuJoCo C (mj_step, one robot, one thread): {out['raw_mujoco_c_steps_per_s']:.0f} steps/s; "
-              f"ratio {out['ratio_vs_raw']:.2f}")
-        print(f"  Python overhead: {out['python_overhead_per_control_step_ms']:.3f} ms per control step "
-              f"({100 * out['python_overhead_fraction']:.1f} % of the wall time)")
+        _print_bench(out)
     return 0
 
 
@@ -219,8 +250,11 @@ def _add_common(p: argparse.ArgumentParser, terrain_required: bool) -> None:
     p.add_argument("--terrain", default=None if terrain_required else "flat_world", required=terrain_required,
                    help="scenario name (terrains/NAME.toml)")
     p.add_argument("--num-envs", type=int_at_least(1), required=True, help="number of robots")
-    p.add_argument("--backend", default=DEFAULT_BACKEND, help=f"one of {', '.join(BACKENDS)} (default {DEFAULT_BACKEND})")
-    p.add_argument("--device", default=None, help="cpu (default) or cuda[:i] (mujoco_warp only)")
+    p.add_argument("--backend", default=None,
+                   help=f"one of {', '.join(BACKENDS)} (default: {default_backend('cpu')} on cpu, "
+                        f"{default_backend('cuda')} on cuda)" + ("; 'all': every engine, one after the other"
+                                                               if not terrain_required else ""))
+    p.add_argument("--device", default=None, help="cpu (default) or cuda[:i] (mujoco_warp and newton)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
 
 

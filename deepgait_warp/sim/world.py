@@ -22,7 +22,7 @@ from deepgait_warp.config import bounds
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.robot.anymal_b import ANYMAL_B, JOINT_NAMES
 from deepgait_warp.robot.model import FOOT_GEOMS, NON_FOOT_GEOMS, make_robot_mjcf, resolve_base_mass, resolve_shank_length
-from deepgait_warp.sim.backends import BACKENDS, DEFAULT_BACKEND
+from deepgait_warp.sim.backends import BACKENDS, CPU_ONLY_BACKENDS, DEFAULT_BACKEND, default_backend
 
 
 @dataclass
@@ -48,8 +48,9 @@ class SimConfig:
     def check(self, where: str) -> None:
         if self.device != "cpu" and not self.device.startswith("cuda"):
             raise UserInputError(f"{where}.device: {self.device!r}; expected 'cpu' or 'cuda[:i]'")
-        if self.backend == "mujoco_c" and self.device != "cpu":
-            raise UserInputError(f"{where}.device: backend 'mujoco_c' runs on 'cpu' only; use backend 'mujoco_warp' for {self.device!r}")
+        if self.backend in CPU_ONLY_BACKENDS and self.device != "cpu":
+            raise UserInputError(f"{where}.device: backend {self.backend!r} runs on 'cpu' only; use backend "
+                                 f"{default_backend(self.device)!r} (or 'mujoco_warp') for {self.device!r}")
 
 
 def terrain_geoms(terrain) -> tuple[np.ndarray | None, bool, float]:

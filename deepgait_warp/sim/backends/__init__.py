@@ -12,9 +12,20 @@ import importlib
 REGISTRY: dict[str, str] = {
     "mujoco_c": "deepgait_warp.sim.backends.mujoco_c:MujocoCBackend",
     "mujoco_warp": "deepgait_warp.sim.backends.mujoco_warp:MujocoWarpBackend",
+    "newton": "deepgait_warp.sim.backends.newton_mujoco:NewtonBackend",
 }
 BACKENDS = tuple(REGISTRY)
 DEFAULT_BACKEND = "mujoco_c"
+# The engine each device gets when none is named: on the CPU the fastest one measured here (MuJoCo
+# C's native rollout threads), on CUDA Newton (thousands of worlds in one captured graph).
+# docs/sim.md, "Backends", has the figures.
+DEFAULT_BACKEND_ON = {"cpu": "mujoco_c", "cuda": "newton"}
+CPU_ONLY_BACKENDS = ("mujoco_c",)
+
+
+def default_backend(device: str | None) -> str:
+    """The engine used on ``device`` ("cpu", "cuda" or "cuda:i"; None is the CPU) unless one is named."""
+    return DEFAULT_BACKEND_ON["cuda" if device and str(device).startswith("cuda") else "cpu"]
 
 
 def make_backend(name: str, terrain, cfg, num_envs: int):

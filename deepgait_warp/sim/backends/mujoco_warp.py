@@ -23,10 +23,11 @@ import numpy as np
 import torch
 import warp as wp
 
+from deepgait_warp.cli_output import silence_warp_module_loads
 from deepgait_warp.sim.backends.base import PhysicsBackend, SimulationError
 from deepgait_warp.sim.world import ModelCache, ModelLayout, SimConfig
 
-wp.config.quiet = True  # Warp's per-module load lines would spoil `--json` output on stdout
+silence_warp_module_loads()  # Warp's per-module load lines would spoil `--json` output on stdout
 
 try:
     import mujoco_warp as mjw
