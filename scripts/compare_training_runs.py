@@ -17,11 +17,18 @@ from pathlib import Path
 
 
 def _history(run: Path) -> list[dict]:
-    path = run / "history.json"
-    if not path.is_file():
-        raise SystemExit(f"compare_training_runs: {str(path)!r} does not exist; expected a training run folder")
-    data = json.loads(path.read_text())
-    return data["history"] if isinstance(data, dict) else data
+    """The run's history.json, or (runs older than that file) its latest checkpoint's history."""
+    from deepgait_warp.learning.checkpoint import load_checkpoint
+    from deepgait_warp.learning.run_dir import RunDir
+
+    path = RunDir(run).history
+    if path.is_file():
+        return json.loads(path.read_text())["history"]
+    latest = RunDir(run).latest_checkpoint()
+    if latest is None:
+        raise SystemExit(f"compare_training_runs: {str(run)!r} has neither history.json nor a checkpoint; "
+                         "expected a training run folder")
+    return load_checkpoint(latest)["meta"]["history"]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -30,6 +30,8 @@ from deepgait_warp.cli import main
     ["bench", "controller", "--num-envs", "-1"],
     ["bench", "controller", "--steps", "many"],
     ["bench", "controller", "--terrain", "moon"],
+    ["eval", "controller", "--backend", "bullet"],
+    ["eval", "controller", "--backend", "mujoco_c", "--device", "cuda"],
 ])
 def test_bad_input_exits_2_with_one_line(argv, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -160,3 +162,12 @@ def test_shipped_residual_policy_places_its_feet(tmp_path, capsys):
     rows = {r["controller"]: r for r in json.loads(capsys.readouterr().out)["rows"]}
     assert rows["policy"]["planned_touchdowns"] >= 20
     assert rows["policy"]["footholds_within_5cm"] >= 0.8 and rows["zero"]["footholds_within_5cm"] in (0.0, None)
+
+
+def test_eval_controller_on_the_newton_backend(capsys):
+    assert main(["eval", "controller", "--controller", "zero", "--no-baselines", "--backend", "newton",
+                 "--num-envs", "2", "--episodes", "2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["backend"] == "newton" and [r["controller"] for r in out["rows"]] == ["zero"]
+    assert out["rows"][0]["episodes"] == 2
+

@@ -50,6 +50,8 @@ def test_resume_continues_at_the_iteration_it_stopped(tmp_path):
     state = load_checkpoint(RunDir(tmp_path / "run").latest_checkpoint())
     assert state["iteration"] == 8
     assert [h["iteration"] for h in state["meta"]["history"]] == list(range(1, 9))
+    written = json.loads(RunDir(tmp_path / "run").history.read_text())  # the run folder's history.json
+    assert written["kind"] == "toy" and written["history"] == state["meta"]["history"]
 
 
 def test_resume_refuses_other_settings_and_fresh_run_refuses_old_folder(tmp_path):

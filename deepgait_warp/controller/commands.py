@@ -21,6 +21,7 @@ from pathlib import Path
 from deepgait_warp.cli_output import quiet_stdout
 from deepgait_warp.cli_types import add_init_from_argument, int_at_least
 from deepgait_warp.errors import UserInputError
+from deepgait_warp.sim.backends import BACKENDS, CPU_ONLY_BACKENDS
 
 
 def _share(text: str) -> float:
@@ -42,6 +43,8 @@ def _common(p, default_envs: int | None = None, train: bool = False) -> None:
     p.add_argument("--terrain", default=None, help="terrain scenario name (default flat_world)")
     p.add_argument("--num-envs", type=int_at_least(1), default=None, help=f"parallel robots (default {shown})")
     p.add_argument("--device", default=None, choices=("cpu", "cuda"), help="simulation/learning device (default cpu)")
+    p.add_argument("--backend", default=None, choices=BACKENDS,
+                   help="physics engine (default: the config's; mujoco_c on cpu, newton on cuda)")
     p.add_argument("--seed", type=int_at_least(0), default=None if train else 0, help="random seed (default 0)")
     p.add_argument("--config", default=None, metavar="FILE.toml",
                    help="a run config (a controller run's config.toml repeats that run) or a TOML file with some "
@@ -134,6 +137,12 @@ def env_config(args, table: dict | None = None):
     if num_envs is not None:
         tables["num_envs"] = num_envs
     cfg = default_config(terrain, **tables)
+    backend = getattr(args, "backend", None)
+    if backend is not None:
+        if backend in CPU_ONLY_BACKENDS and args.device not in (None, "cpu"):
+            raise UserInputError(f"--backend: {backend!r} runs on cpu only; expected newton or mujoco_warp "
+                                 f"with --device {args.device}")
+        cfg = dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, backend=backend))
     if args.device is not None:
         cfg = with_device(cfg, args.device)
     cfg = _with_plans(cfg, args)
@@ -280,7 +289,7 @@ def cmd_eval(args) -> int:
         for name, controller, label in controllers:
             row = {"controller": name, "policy": label, **evaluate(controller, cfg, args.episodes, seed=args.seed, env=env)}
             rows.append({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()})
-    out = {"terrain": cfg.terrain, "seed": args.seed, "episodes": rows[0]["episodes"],
+    out = {"terrain": cfg.terrain, "backend": cfg.sim.backend, "seed": args.seed, "episodes": rows[0]["episodes"],
            "plans": cfg.plan.library_path or None, "plans_share": cfg.plan.library_share,
            "plan_preset": args.plan_preset, "joint_torque_limit_nm": cfg.joint_torque_limit_nm, "rows": rows}
     if args.json:

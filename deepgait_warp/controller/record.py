@@ -19,6 +19,8 @@ the shipped policy unless ``--controller`` or ``--policy`` say otherwise.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import time
 from pathlib import Path
 
@@ -78,7 +80,8 @@ class UsdRecorder:
     def save(self, path=None) -> Path:
         if not self.frames:
             raise UserInputError("--out: no frame was recorded")
-        self.viewer.close()
+        with contextlib.redirect_stdout(io.StringIO()):  # ViewerUSD prints the temporary file's name
+            self.viewer.close()
         self._atomic.__exit__(None, None, None)
         return self.path
 

@@ -150,6 +150,7 @@ def train_policy(
             path,
             {**alg.save(), "iteration": done_iterations, "meta": meta, "torch_rng_state": torch.get_rng_state()},
         )
+        atomic_write_text(run.history, json.dumps({"kind": kind, "history": history}, indent=1))
         plot_learning_curves(history, run.plots / "learning_curves.png", f"{kind} training ({run.root.name})")
         return path
 
