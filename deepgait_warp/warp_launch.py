@@ -30,3 +30,26 @@ class RecordedLaunch:
                     self._cmd.set_param_at_index(i, value)
                     self._args[i] = value
         self._cmd.launch()
+
+
+def run_captured(graphs: dict, key, run, device, use_graph: bool) -> None:
+    """Run ``run()`` on ``device``; with ``use_graph``, as a Warp graph captured for ``key`` once.
+
+    The first call for a ``key`` runs ``run()`` eagerly (compiling and warming up every kernel it
+    launches), then captures it into ``graphs[key]`` without running it again, so that call is
+    complete; later calls replay the graph without Python. Used by the Warp physics backends for
+    the physics steps of one control step (on CUDA and on Warp's CPU device).
+    """
+    with wp.ScopedDevice(device):
+        if not use_graph:
+            run()
+            return
+        graph = graphs.get(key)
+        if graph is None:
+            run()
+            with wp.ScopedCapture() as capture:
+                run()
+            graphs[key] = capture.graph
+        else:
+            wp.capture_launch(graph)
+

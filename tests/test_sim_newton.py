@@ -110,3 +110,17 @@ def test_bench_sim_all_backends(capsys):
         assert row["robot_steps_per_s"] > 0 and row["raw_mujoco_c_steps_per_s"] > 0
         assert row["ratio_vs_raw"] == pytest.approx(row["robot_steps_per_s"] / row["raw_mujoco_c_steps_per_s"])
     assert main(["bench", "sim", "--backend", "all", "--device", "cpu", "--num-envs", "0", "--steps", "4"]) == 2
+
+
+def test_newton_backend_refuses_a_scene_whose_robot_collides_with_itself():
+    from deepgait_warp.sim.backends.newton_mujoco import _model_maps
+    from deepgait_warp.sim.world import ModelCache, ModelLayout
+    from deepgait_warp.terrain import load_terrain
+
+    cfg = SimConfig()
+    m = ModelCache(load_terrain("flat_world", seed=0), cfg).get(cfg.base_mass_kg, cfg.shank_length_m)
+    layout = ModelLayout.of(m)
+    _model_maps(m, layout)  # the MJCF's own filter: robot geoms never collide with each other
+    m.geom_conaffinity[m.geom_bodyid > 0] = 1
+    with pytest.raises(RuntimeError, match="self-collision"):
+        _model_maps(m, layout)

@@ -26,6 +26,7 @@ import warp as wp
 from deepgait_warp.cli_output import silence_warp_module_loads
 from deepgait_warp.sim.backends.base import PhysicsBackend, SimulationError
 from deepgait_warp.sim.world import ModelCache, ModelLayout, SimConfig
+from deepgait_warp.warp_launch import run_captured
 
 silence_warp_module_loads()  # Warp's per-module load lines would spoil `--json` output on stdout
 
@@ -98,20 +99,7 @@ class MujocoWarpBackend(PhysicsBackend):
     def step(self, ctrl: torch.Tensor, nsteps: int) -> None:
         self._ctrl.copy_(ctrl)
         t0 = time.perf_counter()
-        with wp.ScopedDevice(self.wp_device):
-            if self.use_graph:
-                g = self._graphs.get(nsteps)
-                if g is None:
-                    self._steps(nsteps)  # compile + warm up outside the capture
-                    with wp.ScopedCapture() as cap:
-                        self._steps(nsteps)
-                    g = self._graphs[nsteps] = cap.graph
-                    # The capture recorded but did not run; the warm-up already advanced
-                    # nsteps, so this call is complete.
-                else:
-                    wp.capture_launch(g)
-            else:
-                self._steps(nsteps)
+        run_captured(self._graphs, nsteps, lambda: self._steps(nsteps), self.wp_device, self.use_graph)
         self.last_core_s = time.perf_counter() - t0
         if bool(self._overflow.any()):
             bits = int(self._overflow.max())

@@ -42,6 +42,7 @@ from deepgait_warp.cli_output import silence_warp_module_loads
 from deepgait_warp.sim.backends.base import PhysicsBackend, SimulationError
 from deepgait_warp.sim.backends.contact_sensors import ContactSensors
 from deepgait_warp.sim.world import ModelCache, ModelLayout, SimConfig, terrain_geoms
+from deepgait_warp.warp_launch import run_captured
 
 silence_warp_module_loads()  # Warp's per-module load lines would spoil `--json` output on stdout
 
@@ -104,6 +105,16 @@ def _model_maps(mjm: mujoco.MjModel, layout_ref: ModelLayout):
                           for g, n in enumerate(geom_names)])
     geom_nonfoot = np.array([NON_FOOT_GEOMS.index(n) if robot_geom[g] and n in NON_FOOT_GEOMS else -1
                              for g, n in enumerate(geom_names)])
+    # Robots touch the terrain only, as in the MJCF: any two robot geoms that MuJoCo's contype filter
+    # lets collide must belong to one body or to an excluded body pair (Newton excludes them).
+    excluded = {(int(sig) >> 16, int(sig) & 0xFFFF) for sig in mjm.exclude_signature}
+    rg = np.flatnonzero(robot_geom)
+    contype, conaffinity, body = mjm.geom_contype[rg], mjm.geom_conaffinity[rg], mjm.geom_bodyid[rg]
+    passes = (contype[:, None] & conaffinity[None, :]) | (conaffinity[:, None] & contype[None, :])
+    for i, j in zip(*np.nonzero(np.triu(passes, 1))):
+        pair = (min(body[i], body[j]), max(body[i], body[j]))
+        if pair[0] != pair[1] and pair not in excluded:
+            raise RuntimeError(f"newton backend: robot bodies {pair} can collide with each other (self-collision is on)")
     for kind, table, names in (("foot", geom_foot, FOOT_GEOMS), ("non-foot", geom_nonfoot, NON_FOOT_GEOMS)):
         if sorted(table[table >= 0].tolist()) != list(range(len(names))):
             raise RuntimeError(f"newton backend: the solver's model does not hold each {kind} geom once")
@@ -197,19 +208,7 @@ class NewtonBackend(PhysicsBackend):
     def step(self, ctrl: torch.Tensor, nsteps: int) -> None:
         self._target[:, self._nq_joint] = ctrl[:, :12].to(self._target.dtype)
         t0 = time.perf_counter()
-        with wp.ScopedDevice(self.wp_device):
-            if self.use_graph:
-                graph = self._graphs.get(nsteps)
-                if graph is None:
-                    self._physics_steps(nsteps)  # compile + warm up outside the capture
-                    with wp.ScopedCapture() as cap:
-                        self._physics_steps(nsteps)
-                    self._graphs[nsteps] = cap.graph
-                    # The capture recorded without running; the warm-up already advanced nsteps.
-                else:
-                    wp.capture_launch(graph)
-            else:
-                self._physics_steps(nsteps)
+        run_captured(self._graphs, nsteps, lambda: self._physics_steps(nsteps), self.wp_device, self.use_graph)
         self.last_core_s = time.perf_counter() - t0
         if bool(self._overflow_t.any()):
             bits = int(self._overflow_t.max())
@@ -241,6 +240,9 @@ class NewtonBackend(PhysicsBackend):
         jqd[:, 3:6] = w_world
         jqd[:, self._nqd_joint] = qvel[:, self.layout.joint_dof]
         self._joint_qd[it] = jqd
+        # The bodies' poses (what Newton's viewers draw) follow the new coordinates now, not only
+        # after the next physics step.
+        newton.eval_fk(self.model, self.state.joint_q, self.state.joint_qd, self.state)
 
     def refresh(self, ids, ctrl: torch.Tensor) -> None:
         import mujoco_warp as mjw
