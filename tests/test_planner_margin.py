@@ -111,7 +111,7 @@ def test_the_plan_statistics_script_measures_margins_and_refuses_bad_input():
 
 def test_the_shipped_planners_name_their_margin():
     """The Temple-Ascent planner decodes with the 6 cm margin (set in its metadata on 21 Dec 2026,
-    docs/results.md); the others were left without it."""
+    docs/results.md), the Random-Stairs planner was fine-tuned with it; Flat-World's has none."""
     from deepgait_warp.learning.shipped import shipped_policy_path
     from deepgait_warp.planner.evaluate import env_config_for
     from deepgait_warp.planner.policy import load_planner_policy
@@ -120,4 +120,4 @@ def test_the_shipped_planners_name_their_margin():
     for terrain in ("flat_world", "random_stairs", "temple_ascent"):
         meta = load_planner_policy(shipped_policy_path("planner", terrain)).meta
         margins[terrain] = env_config_for(meta, terrain, 2, 7).action.three_foot_margin_m
-    assert margins == {"flat_world": 0.0, "random_stairs": 0.0, "temple_ascent": 0.06}
+    assert margins == {"flat_world": 0.0, "random_stairs": 0.06, "temple_ascent": 0.06}

@@ -128,14 +128,14 @@ def test_section_table_as_json_on_a_held_out_seed(capsys):
 
 # Regression floors for the shipped planners, per section (held-out seed, LP transitions). They
 # sit a few points under the measured figures at 300 episodes (docs/results.md, "Stairs in the
-# LP": 100 % flat; Random-Stairs steps up / down / level 88.3 / 89.7 / 97.3 % under the base-frame
-# CoM box, not retrained for it; Temple-Ascent stairs up / down and bridge 91.0 / 93.7 / 94.3 % with
+# LP": 100 % flat; Random-Stairs steps up / down / level 99.7 / 100 / 100 % after its fine-tuning
+# under the base-frame CoM box, "The Random-Stairs planner fine-tuned on crossings"; Temple-Ascent stairs up / down and bridge 91.0 / 93.7 / 94.3 % with
 # the three-foot support margin, "Why the hierarchy falls on Temple-Ascent"),
 # so a change that costs a policy its crossings fails CI. Temple-Ascent's gaps and stepping
 # stones are at 0 % and have no floor yet.
 SECTION_ESR_FLOORS = {
     "flat_world": {"flat": 0.95},
-    "random_stairs": {"step_up": 0.83, "step_down": 0.85, "step_level": 0.92},
+    "random_stairs": {"step_up": 0.95, "step_down": 0.95, "step_level": 0.95},
     "temple_ascent": {"stairs_up": 0.87, "stairs_down": 0.87, "bridge": 0.87},
 }
 
@@ -185,21 +185,23 @@ def test_the_heightmap_crawl_climbs_and_descends_temple_ascents_stairs():
 
 @pytest.mark.slow
 def test_the_shipped_random_stairs_planner_crosses_steps_on_a_layout_it_never_saw():
-    """Held-out terrain: layout 3 (the policy trained on layout 0). Measured 92 / 94 / 99 % (up /
-    down / level, 100 episodes) under the base-frame CoM box (docs/results.md); the floor sits
-    under it."""
+    """Held-out terrain: layout 3 (the policy trained on layout 0). Measured 99.3 / 100 / 100 % (up /
+    down / level, 300 episodes, seed 7) after the fine-tuning on crossings (docs/results.md); the
+    floor sits under it."""
     from deepgait_warp.planner.evaluate import evaluate_sections
     from deepgait_warp.learning.shipped import resolve_policy
     from deepgait_warp.planner.policy import load_planner_policy
 
     policy = load_planner_policy(resolve_policy(None, "planner", "random_stairs"))
-    assert policy.meta["env_config"]["terrain_seed"] == 0
+    from deepgait_warp.learning.run_config import env_table_of
+
+    assert env_table_of(policy.meta, "planner")["terrain_seed"] == 0
     result = evaluate_sections(policy, policy.meta, "random_stairs", "all", 100, SECTION_EVAL_SEED,
                                baselines=False, terrain_seed=3)
     assert result["terrain_seed"] == 3
     esr = {r["section"]: r["esr"] for r in result["rows"]}
     assert set(esr) == {"step_up", "step_down", "step_level"}
-    assert min(esr.values()) >= 0.90, esr
+    assert min(esr.values()) >= 0.95, esr
 
 
 def test_training_draws_a_share_of_its_episodes_as_crossings():

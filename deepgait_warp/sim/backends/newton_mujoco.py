@@ -29,6 +29,7 @@ after a control step raises ``SimulationError``.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import mujoco
@@ -118,8 +119,6 @@ def _model_maps(mjm: mujoco.MjModel, layout_ref: ModelLayout):
     for kind, table, names in (("foot", geom_foot, FOOT_GEOMS), ("non-foot", geom_nonfoot, NON_FOOT_GEOMS)):
         if sorted(table[table >= 0].tolist()) != list(range(len(names))):
             raise RuntimeError(f"newton backend: the solver's model does not hold each {kind} geom once")
-    import dataclasses
-
     layout = dataclasses.replace(
         layout_ref, nq=mjm.nq, nv=mjm.nv, nu=12,
         joint_qpos=mjm.jnt_qposadr[jid].astype(np.int64), joint_dof=mjm.jnt_dofadr[jid].astype(np.int64),
