@@ -87,3 +87,23 @@ def test_record_bad_input(tmp_path, capsys, args, message):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("name", ["rollout.usd", "rollout.gif"])
+def test_an_interrupted_recording_leaves_no_file(tmp_path, monkeypatch, name):
+    if name.endswith(".usd"):
+        _require("pxr.Usd")
+    from deepgait_warp.controller.env import ControllerEnv
+
+    step, calls = ControllerEnv.step, []
+
+    def interrupted_step(self, actions):
+        calls.append(1)
+        if len(calls) == 5:
+            raise KeyboardInterrupt
+        return step(self, actions)
+
+    monkeypatch.setattr(ControllerEnv, "step", interrupted_step)
+    code, out = _record(tmp_path, name)
+    assert code == 130 and len(calls) == 5
+    assert not list(tmp_path.iterdir())

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
 import time
 from pathlib import Path
 
@@ -29,32 +30,33 @@ import torch
 
 from deepgait_warp.cli_types import int_at_least
 from deepgait_warp.errors import UserInputError
-from deepgait_warp.io_utils import atomic_path
+from deepgait_warp.controller.video import FOOTHOLD_MARK_DROP_M
 
 USD_FORMATS = (".usd", ".usda", ".usdc")
 _IN_CONTACT_RGB, _SWING_TARGET_RGB = (0.1, 0.8, 0.2), (1.0, 0.5, 0.0)
 
 
 class UsdRecorder:
-    """Every robot of a Newton-backed env, one USD time sample per ``1 / fps`` s of simulated time."""
+    """Every robot of a Newton-backed env, one USD time sample per ``1 / fps`` s of simulated time.
+
+    The stage is written to a temporary file beside ``path`` and renamed onto it by ``save``;
+    ``abort`` removes it, so a failed or interrupted rollout leaves nothing behind."""
 
     def __init__(self, rollout, path: Path, fps: float):
-        try:
-            from newton.viewer import ViewerUSD
-        except ImportError as exc:  # pragma: no cover - newton is a dependency
-            raise UserInputError(f"--out: writing USD needs newton's viewer ({exc})") from exc
+        from newton.viewer import ViewerUSD
+
         backend = rollout.env.physics.sim.backend
         if not hasattr(backend, "state") or not hasattr(backend, "model"):
             raise UserInputError(f"--out: a USD stage is written from Newton's state; backend {backend.name!r} has none")
         self.rollout, self.backend, self.path = rollout, backend, Path(path)
-        self.dt_s, self._next_s, self.frames = 1.0 / fps, 0.0, 0
-        self._atomic = atomic_path(self.path)
-        self._tmp = self._atomic.__enter__()
-        self._tmp.unlink()  # USD creates its own layer file at that name
+        self.dt_s, self._next_s = 1.0 / fps, 0.0
+        self.frames: list[float] = []  # the simulated time of each written frame, s
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        # USD creates the layer file itself (its format from the suffix): only a free name is needed.
+        self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp{self.path.suffix}")
         try:
             self.viewer = ViewerUSD(str(self._tmp), fps=int(round(fps)), up_axis="Z", num_frames=None)
-        except ImportError as exc:
-            self._atomic.__exit__(type(exc), exc, None)
+        except ImportError:
             raise UserInputError("--out: writing .usd needs usd-core, the 'record' extra (pip install -e "
                                  "'.[record]'); .gif needs nothing") from None
         self.viewer.set_model(backend.model)
@@ -68,22 +70,25 @@ class UsdRecorder:
         env = self.rollout.env
         _, targets, contacts, _ = env.plan.query(env.time_s)
         points = targets.reshape(-1, 3).detach().cpu().numpy().astype(np.float32)
-        points[:, 2] -= 0.029  # on the ground under the foot-sphere centre
+        points[:, 2] -= FOOTHOLD_MARK_DROP_M
         colors = np.where(contacts.reshape(-1, 1).cpu().numpy(), _IN_CONTACT_RGB, _SWING_TARGET_RGB).astype(np.float32)
         self.viewer.begin_frame(self.rollout.clock_s)
         self.viewer.log_state(self.backend.state)
         self.viewer.log_points("plan_footholds", wp.array(points, dtype=wp.vec3), 0.03,
                                wp.array(colors, dtype=wp.vec3))
         self.viewer.end_frame()
-        self.frames += 1
+        self.frames.append(self.rollout.clock_s)
 
     def save(self, path=None) -> Path:
         if not self.frames:
             raise UserInputError("--out: no frame was recorded")
         with contextlib.redirect_stdout(io.StringIO()):  # ViewerUSD prints the temporary file's name
             self.viewer.close()
-        self._atomic.__exit__(None, None, None)
+        os.replace(self._tmp, self.path)
         return self.path
+
+    def abort(self) -> None:
+        self._tmp.unlink(missing_ok=True)
 
 
 class _Rollout:
@@ -118,17 +123,21 @@ def record(terrain: str, out: Path, seconds: float, controller: str = "policy", 
                                  max_seconds=seconds + 1.0)
     steps = int(round(seconds / env.dt))
     t0 = time.perf_counter()
-    with torch.inference_mode():
-        obs = env.get_observations()
-        recorder.capture()
-        for _ in range(steps):
-            actions = torch.zeros(env.num_envs, env.num_actions, device=env.device) if act is None else act(obs)
-            obs, _, _, _ = env.step(actions)
-            rollout.clock_s += env.dt
+    try:
+        with torch.inference_mode():
+            obs = env.get_observations()
             recorder.capture()
-    wall = time.perf_counter() - t0
-    recorder.save(out)
-    frames = recorder.frames if isinstance(recorder.frames, int) else len(recorder.frames)
+            for _ in range(steps):
+                actions = torch.zeros(env.num_envs, env.num_actions, device=env.device) if act is None else act(obs)
+                obs, _, _, _ = env.step(actions)
+                rollout.clock_s += env.dt
+                recorder.capture()
+        wall = time.perf_counter() - t0
+        recorder.save(out)
+    except BaseException:
+        getattr(recorder, "abort", lambda: None)()
+        raise
+    frames = len(recorder.frames)
     return {"out": str(out), "terrain": terrain, "controller": label, "robots": num_envs, "seconds": steps * env.dt,
             "frames": frames, "backend": env.physics.sim.backend.name, "wall_s": wall,
             "bytes": out.stat().st_size}

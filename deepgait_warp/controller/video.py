@@ -20,6 +20,8 @@ from deepgait_warp.io_utils import atomic_path
 from deepgait_warp.sim.world import ModelLayout
 
 FRAME_FORMATS = (".mp4", ".gif")
+# A foothold mark sits this far below the target foot-sphere centre: on the ground under it (m).
+FOOTHOLD_MARK_DROP_M = 0.029
 
 
 def check_frame_path(path: str | Path, option: str = "--record") -> Path:
@@ -102,7 +104,7 @@ class FrameRecorder:
             if scene.ngeom >= scene.maxgeom:
                 break
             pos = targets[i, k].cpu().numpy().astype(np.float64)
-            pos[2] -= 0.029                                   # on the ground under the foot-sphere centre
+            pos[2] -= FOOTHOLD_MARK_DROP_M
             rgba = np.array([0.1, 0.8, 0.2, 0.9] if bool(contacts[i, k]) else [1.0, 0.5, 0.0, 0.9], dtype=np.float32)
             mj.mjv_initGeom(scene.geoms[scene.ngeom], mj.mjtGeom.mjGEOM_CYLINDER, np.array([0.035, 0.035, 0.002]),
                             pos, np.eye(3).flatten(), rgba)
