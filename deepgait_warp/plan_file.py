@@ -15,8 +15,11 @@ One ``.npz`` (numpy, no pickles), version ``VERSION``; E episodes, P phase slots
     terrain_seed ()           int64    the terrain layout's seed
     version      ()           int64    VERSION
     seed, policy ()                    optional: the planner env's seed, the planner policy file
+    base_position (E, P, 3)   float32  optional (both or neither): the planner's base position (m) and
+    base_euler    (E, P, 3)   float32  roll, pitch, yaw (rad) at each phase's reference instant
 """
 
 VERSION = 1
 ARRAY_KEYS = ("footholds", "contacts", "t_elapsed", "t_switch", "num_phases", "start_pose", "reached")
 META_KEYS = ("terrain", "terrain_seed", "version")
+OPTIONAL_ARRAY_KEYS = ("base_position", "base_euler")

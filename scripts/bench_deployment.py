@@ -32,7 +32,7 @@ def run(num_envs: int, steps: int, terrain: str, seed: int = 7) -> dict:
     from deepgait_warp.controller.config import ControllerEnvConfig
     from deepgait_warp.controller.env import ControllerEnv
     from deepgait_warp.deployment.hierarchy import Hierarchy
-    from deepgait_warp.deployment.planned_base import PlannedBaseController
+    from deepgait_warp.controller.planned_base import PlannedBaseController
     from deepgait_warp.planner.env import PlannerEnv
     from deepgait_warp.planner.evaluate import env_config_for
     from deepgait_warp.learning.shipped import shipped_policy_path

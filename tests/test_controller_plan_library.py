@@ -48,10 +48,11 @@ def make_env(path, share: float, n: int = 6, seed: int = 0, **kw):
 
 
 def test_the_written_file_holds_the_schema_both_sides_import(library):
-    from deepgait_warp.plan_file import ARRAY_KEYS, META_KEYS, VERSION
+    from deepgait_warp.plan_file import ARRAY_KEYS, META_KEYS, OPTIONAL_ARRAY_KEYS, VERSION
 
     data = np.load(library)
-    assert set(ARRAY_KEYS + META_KEYS) <= set(data.files) <= set(ARRAY_KEYS + META_KEYS) | {"seed", "policy"}
+    assert set(ARRAY_KEYS + META_KEYS + OPTIONAL_ARRAY_KEYS) <= set(data.files)
+    assert set(data.files) <= set(ARRAY_KEYS + META_KEYS + OPTIONAL_ARRAY_KEYS) | {"seed", "policy"}
     assert int(data["version"]) == VERSION
 
 
@@ -277,3 +278,100 @@ def test_rollout_is_batched_and_deterministic():
     assert all(torch.equal(a[k], b[k]) for k in a)
     assert a["feet"].shape == (3, cfg.episode.max_phases + 1, 4, 3)
     assert math.isfinite(float(a["t_switch"].sum()))
+
+
+# --------------------------------------------------------------------------- planned base poses
+def test_sampled_plans_come_with_the_planned_base_of_each_phase(library):
+    lib = load_plan_library(library)
+    assert lib.has_base_poses
+    plan, xy, _, ep = lib.sample(8, torch.Generator().manual_seed(4), foot_height_m=FOOT_H, hold_s=10.0)
+    base_w, euler, ref_time = lib.base_poses(ep, plan)
+    assert base_w.shape == euler.shape == (8, plan.num_phases, 3) and ref_time.shape == (8, plan.num_phases)
+    n = lib.num_phases[ep]
+    rows = torch.arange(8)
+    # The plan clock starts at phase 0's reference instant; each later one is its start + t_elapsed.
+    assert torch.allclose(ref_time[:, 0], plan.t0)
+    start = plan.phase_end - plan.durations
+    assert torch.allclose(ref_time[rows, n - 1], start[rows, n - 1] + lib.t_elapsed[ep, n - 1])
+    assert torch.isinf(ref_time[rows, n]).all()                          # the held stance: no planned base
+    assert torch.equal(base_w[rows, n - 1], lib.base_position[ep, n - 1])
+    assert torch.equal(euler[:, 1], lib.base_euler[ep, 1])
+    assert (base_w[:, 0, :2] - xy).norm(dim=1).max() < 1e-5               # phase 0's base is the spawn pose
+
+
+@pytest.mark.parametrize("change, words", [
+    ("drop base_euler", "without base_euler"),
+    ("short base_position", "base_position has shape"),
+    ("nan base_euler", "non-finite"),
+])
+def test_bad_base_poses_give_one_line_errors(library, tmp_path, change, words):
+    data = dict(np.load(library))
+    what, key = change.split()
+    if what == "drop":
+        data.pop(key)
+    elif what == "short":
+        data[key] = data[key][:, :-1]
+    else:
+        data[key] = np.full_like(data[key], np.nan)
+    bad = _write(tmp_path / "bad.npz", data)
+    with pytest.raises(UserInputError) as exc:
+        load_plan_library(bad, "flat_world", 0)
+    assert words in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_planned_base_action_base_needs_a_plan_file_with_base_poses(library, tmp_path):
+    with pytest.raises(UserInputError, match="library_share = 1"):
+        make_env(library, 0.5, action_base="planned_base")
+    data = dict(np.load(library))
+    for key in ("base_position", "base_euler"):
+        data.pop(key)
+    old = _write(tmp_path / "old.npz", data)
+    assert not load_plan_library(old).has_base_poses                    # an older file still loads ...
+    with pytest.raises(UserInputError, match="no base poses"):        # ... but cannot drive planned_base
+        make_env(old, 1.0, action_base="planned_base")
+
+
+def test_a_residual_over_the_planned_base_gets_the_same_targets_in_training_and_as_a_wrapper(library):
+    """Zero residual actions in an env whose actions move the planned-base controller give the same
+    joint targets as that residual wrapped for a default-stance env (evaluation, deployment), reset
+    after reset; the model-based base (support points, no planned poses) gives others."""
+    from deepgait_warp.controller.model_based import ResidualPolicy, as_env_controller
+
+    kw = dict(episode_length_s=0.3, action_scale=0.1)
+    trained, be_t = make_env(library, 1.0, action_base="planned_base", **kw)
+    wrapped, be_w = make_env(library, 1.0, episode_length_s=0.3)     # default-stance actions, their default scale
+    support, be_s = make_env(library, 1.0, action_base="model_based", **kw)
+    zero = lambda obs: torch.zeros(obs["actor"].shape[0], 12)  # noqa: E731
+    zero.meta = {"env_config": {"controller": {"action_base": "planned_base", "action_scale": 0.1,
+                                               "clip_actions": 4.0}}}
+    residual = as_env_controller(zero)
+    assert isinstance(residual, ResidualPolicy) and residual.action_base == "planned_base"
+    act = residual.for_env(wrapped)
+    assert hasattr(act, "set_phase_base")                              # the deployment tells it each phase
+    obs = wrapped.get_observations()
+    differs = False
+    for _ in range(65):                                                # past two time-outs and their resets
+        trained.step(torch.zeros(6, 12))
+        obs, *_ = wrapped.step(act(obs))
+        support.step(torch.zeros(6, 12))
+        assert torch.allclose(be_t.targets, be_w.targets, atol=1e-6)
+        differs |= not torch.allclose(be_t.targets, be_s.targets, atol=1e-3)
+    assert differs
+    assert len(be_t.resets) >= 3 and be_t.resets == be_w.resets
+
+
+def test_plans_export_by_section_writes_crossings_with_base_poses(tmp_path, capsys):
+    out = tmp_path / "rs.npz"
+    argv = ["plans", "export", "--terrain", "random_stairs", "--episodes", "3", "--section", "all", "--seed", "2",
+            "--feasibility", "static", "--min-phases", "1", "--terrain-seed", "3", "--out", str(out)]
+    assert main(argv) == 0
+    assert "crossings of every section" in capsys.readouterr().out
+    lib = load_plan_library(out, "random_stairs", 3)
+    assert lib.num_episodes == 3 and lib.has_base_poses
+    # One episode per section: step up, step down, level, each from its own start.
+    assert len({tuple(x) for x in lib.start_pose[:, :2].tolist()}) == 3
+    assert main(argv[:-1] + [str(tmp_path / "again.npz")]) == 0
+    again = load_plan_library(tmp_path / "again.npz", "random_stairs", 3)
+    assert torch.equal(again.footholds, lib.footholds) and torch.equal(again.base_position, lib.base_position)
+    assert main(argv[:7] + ["nowhere"] + argv[8:]) == 2
+    assert "unknown section 'nowhere'" in _one_error_line(capsys)

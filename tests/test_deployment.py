@@ -52,7 +52,7 @@ def test_rescan_moves_only_the_touchdowns_that_lay_in_the_rewritten_phases():
 
 def _hierarchy(n=2, goal_at_start=False, transition=None, max_phases=8, seed=3):
     from deepgait_warp.deployment.hierarchy import Hierarchy
-    from deepgait_warp.deployment.planned_base import PlannedBaseController
+    from deepgait_warp.controller.planned_base import PlannedBaseController
     from deepgait_warp.planner.env import PlannerEnv
     from deepgait_warp.planner.evaluate import env_config_for
     from deepgait_warp.learning.shipped import shipped_policy_path

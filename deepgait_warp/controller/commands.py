@@ -41,6 +41,8 @@ def _common(p, default_envs: int | None = None, train: bool = False) -> None:
 
     shown = default_envs or ControllerEnvConfig().num_envs
     p.add_argument("--terrain", default=None, help="terrain scenario name (default flat_world)")
+    p.add_argument("--terrain-seed", type=int_at_least(0), default=None,
+                   help="layout seed of the terrain (default 0; plan files say theirs): held-out layouts")
     p.add_argument("--num-envs", type=int_at_least(1), default=None, help=f"parallel robots (default {shown})")
     p.add_argument("--device", default=None, choices=("cpu", "cuda"), help="simulation/learning device (default cpu)")
     p.add_argument("--backend", default=None, choices=BACKENDS,
@@ -55,6 +57,8 @@ def _common(p, default_envs: int | None = None, train: bool = False) -> None:
 
 
 def register_train(train_subparsers) -> None:
+    from deepgait_warp.controller.action_base import ACTION_BASES
+
     t = train_subparsers.add_parser("controller", help="train the gait controller with PPO (rsl-rl)")
     _common(t, train=True)
     t.add_argument("--iterations", type=int_at_least(1), default=None,
@@ -70,9 +74,11 @@ def register_train(train_subparsers) -> None:
     t.add_argument("--plans-share", type=_share, default=None,
                    help="share of resets that draw a plan from --plans (default 0.5; the rest: the cyclic generator)")
     _plan_and_limits(t)
-    t.add_argument("--action-base", default=None, choices=("default_stance", "model_based"),
-                   help="what the actions move: the default stance (the paper's policy; the config's default) "
-                        "or the model-based controller's joint targets (a residual policy)")
+    t.add_argument("--action-base", default=None, choices=ACTION_BASES,
+                   help="what the actions move: the default stance (the paper's policy; the config's default), "
+                        "the model-based controller's joint targets (a residual policy), or those of the "
+                        "controller following the planner's base poses (planned_base: needs --plans FILE "
+                        "--plans-share 1, the controller deployed under the planner)")
     t.add_argument("--action-scale", type=float, default=None,
                    help="rad per unit action (default: the config's, 0.5; about 0.1 suits a residual policy)")
     t.set_defaults(func=cmd_train)
@@ -97,7 +103,8 @@ def register_eval(eval_subparsers) -> None:
     _common(e, 16)
     e.add_argument("--controller", default="policy", choices=CONTROLLERS,
                    help="what tracks the plans: a learned policy (default), zero actions (the default stance "
-                        "held) or the model-based controller")
+                        "held), the model-based controller, or (plans from --plans) the model-based controller "
+                        "following the planner's base poses")
     e.add_argument("--policy", default=None, help="a .pt checkpoint or .onnx file (default: the shipped flat-world policy)")
     e.add_argument("--episodes", type=int_at_least(1), default=16, help="episodes to run (default 16)")
     e.add_argument("--no-baselines", action="store_true",
@@ -136,6 +143,8 @@ def env_config(args, table: dict | None = None):
     num_envs = args.num_envs or table.get("num_envs", args.default_num_envs)
     if num_envs is not None:
         tables["num_envs"] = num_envs
+    if getattr(args, "terrain_seed", None) is not None:
+        tables["terrain_seed"] = args.terrain_seed
     cfg = default_config(terrain, **tables)
     backend = getattr(args, "backend", None)
     if backend is not None:
@@ -260,6 +269,10 @@ def _controller(name: str, policy_path: str | None):
         return None, "zero actions"
     if name == "model_based":
         return ModelBasedController(), "model-based"
+    if name == "planned_base":
+        from deepgait_warp.controller.planned_base import PlannedBaseController
+
+        return PlannedBaseController(), "model-based on the planner's base"
     from deepgait_warp.controller.model_based import as_env_controller
 
     policy = _load(policy_path)
@@ -278,14 +291,18 @@ def cmd_eval(args) -> int:
 
     if args.policy is not None and args.controller != "policy":
         raise UserInputError(f"--policy: not allowed with --controller {args.controller}; expected --controller policy")
-    names = [args.controller] + ([] if args.no_baselines else [c for c in CONTROLLERS if c != args.controller])
-    with quiet_stdout(args.json):
-        controllers = [(name, *_controller(name, args.policy)) for name in names]
     cfg = env_config(args)
     _cpu_threads(cfg)
     rows = []
     with quiet_stdout(args.json):
         env = ControllerEnv(cfg, seed=args.seed)
+        with_bases = env.plan_library is not None and env.plan_library.has_base_poses and cfg.plan.library_share >= 1.0
+        if args.controller == "planned_base" and not with_bases:
+            raise UserInputError("--controller planned_base: follows the planner's base poses; expected --plans FILE "
+                                 "from a current 'deepgait plans export' (a file with base poses)")
+        names = [args.controller] + ([] if args.no_baselines else
+                                     [c for c in CONTROLLERS if c != args.controller and (with_bases or c != "planned_base")])
+        controllers = [(name, *_controller(name, args.policy)) for name in names]
         for name, controller, label in controllers:
             row = {"controller": name, "policy": label, **evaluate(controller, cfg, args.episodes, seed=args.seed, env=env)}
             rows.append({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()})

@@ -27,6 +27,7 @@ import math
 from dataclasses import dataclass, field
 
 from deepgait_warp.config import bounds
+from deepgait_warp.controller.action_base import ACTION_BASES
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.sim.world import SimConfig
 
@@ -182,10 +183,10 @@ class ControllerEnvConfig:
     # Robots spawn in this named region of the terrain ("" = anywhere one can stand).
     spawn_region: str = ""
     episode_length_s: float = field(default=8.0, metadata=bounds(0.1, 600.0))
-    # What the actions move: "default_stance" (q* = q_default + action_scale * clip(a), the paper's
-    # policy) or "model_based" (q* = the model-based controller's targets + action_scale * clip(a):
-    # a residual policy; model_based.py).
-    action_base: str = field(default="default_stance", metadata=bounds(choices=("default_stance", "model_based")))
+    # What the actions move (action_base.py): "default_stance" (q* = q_default + action_scale * clip(a),
+    # the paper's policy), "model_based" or "planned_base" (q* = that model-based controller's targets
+    # + action_scale * clip(a): a residual policy; planned_base needs plans with base poses).
+    action_base: str = field(default="default_stance", metadata=bounds(choices=ACTION_BASES))
     # q* = base + action_scale * clip(a, -clip_actions, clip_actions).
     action_scale: float = field(default=0.5, metadata=bounds(0.01, 5.0))
     clip_actions: float = field(default=4.0, metadata=bounds(0.1, 100.0))
@@ -204,6 +205,10 @@ class ControllerEnvConfig:
     def check(self, where: str) -> None:
         if self.sim.device not in ("cpu", "cuda"):
             raise UserInputError(f"{where}.sim.device: {self.sim.device!r} is not allowed; expected 'cpu' or 'cuda'")
+        if self.action_base == "planned_base" and self.plan.library_share < 1.0:
+            raise UserInputError(f"{where}.action_base: 'planned_base' follows the planner's base poses, which only "
+                                 f"plan files hold; expected plan.library_share = 1 with a plan file (got "
+                                 f"{self.plan.library_share!r}; --plans FILE --plans-share 1)")
 
     @property
     def device(self) -> str:

@@ -2,8 +2,9 @@
 
 Per policy step (100 Hz): actions a (N, 12) -> joint targets
 ``q* = q_base + action_scale * clip(a, +-clip_actions)``, q_base the default stance (the paper's
-policy) or, with ``action_base = "model_based"``, the model-based controller's targets for this
-step (a residual policy, ``model_based.py``), held for 4 PD steps of 2.5 ms
+policy) or, with ``action_base = "model_based"`` / ``"planned_base"``, a model-based controller's
+targets for this step (a residual policy, ``action_base.py``; planned_base follows the base poses
+of the plan file's planner rollouts), held for 4 PD steps of 2.5 ms
 (400 Hz) by the physics; then the state is read once, and rewards (Eq. 4), terminations
 and the observation (Eq. 3) are computed over all robots in two Warp kernels
 (``step_kernels.py``), the honest foothold metric and the touchdown reward r_td in a third
@@ -26,11 +27,13 @@ matched to real ones, misses counted as failures) and contact_agreement.
 from __future__ import annotations
 
 import math
+import weakref
 from typing import Callable
 
 import torch
 from tensordict import TensorDict
 
+from deepgait_warp.controller.action_base import make_base_controller
 from deepgait_warp.controller.config import ControllerEnvConfig
 from deepgait_warp.controller.physics import ControllerPhysics
 from deepgait_warp.controller.phase_plan import HeightFn, PhasePlan, generate_cyclic_plans, select_plans
@@ -38,6 +41,7 @@ from deepgait_warp.controller.plan_library import load_plan_library
 from deepgait_warp.controller.rewards import STEP_TERMS, TERMS, term_weights
 from deepgait_warp.controller.step_kernels import LOG_AGREEMENT, LOG_TERMINATED, StepKernels
 from deepgait_warp.controller.touchdowns import TouchdownTracker
+from deepgait_warp.errors import UserInputError
 from deepgait_warp.robot.kinematics import inverse_kinematics
 from deepgait_warp.frames import quat_to_matrix, rotate_xy_by_yaw, rpy_to_quat, world_to_base
 
@@ -54,11 +58,14 @@ METRICS = ("contact_rises", "rises_on_target", "rise_error_sum", "agree_sum", "a
 
 
 def make_physics(cfg: ControllerEnvConfig, seed: int = 0):
-    """The physics for ``cfg``: ``SimPhysics`` on the project's simulation core."""
+    """The physics for ``cfg``: ``SimPhysics`` on the project's simulation core, on the terrain's
+    layout ``cfg.terrain_seed``."""
     from deepgait_warp.controller.physics import SimPhysics
+    from deepgait_warp.terrain import load_terrain
 
     mass, shank = cfg.reset.base_mass_kg or None, cfg.reset.shank_length_m or None
-    return SimPhysics(cfg.terrain, cfg.num_envs, cfg.sim, seed=seed, base_mass_kg=mass, shank_length_m=shank,
+    terrain = load_terrain(cfg.terrain, seed=cfg.terrain_seed)
+    return SimPhysics(terrain, cfg.num_envs, cfg.sim, seed=seed, base_mass_kg=mass, shank_length_m=shank,
                       spawn_region=cfg.spawn_region or None)
 
 
@@ -114,17 +121,21 @@ class ControllerEnv(VecEnv):
             skip_s=cfg.reset.metrics_skip_s, stance_height_m=float(-self._stance_feet_b[:, 2].mean()),
             min_flight_s=cfg.metrics.min_flight_s, min_lift_m=cfg.metrics.min_lift_m)
         self.plan: PhasePlan | None = None
+        # The controller a residual policy acts on (None: the default stance), bound before the
+        # first reset so that it sees every plan's base poses.
+        self._check_action_base()
+        # Plans from a file with base poses: each robot's planned base per phase ((N,P,3), (N,P,3),
+        # (N,P) plan times), given at every reset to the controllers that follow it (planned_base.py).
+        self.plan_bases: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None
+        self._plan_base_listeners = weakref.WeakSet()
+        base_controller = make_base_controller(cfg.action_base)
+        self.model_based = None if base_controller is None else base_controller.for_env(self)
         self.reset_idx(torch.arange(n, device=dev))
         self.state = self.physics.read_state()
         self.prev_feet = self.state.feet_w.clone()
         self._refresh_targets()
         self._w_td = term_weights(cfg.reward, ("r_td",))[0]
         self._td_col = TERMS.index("r_td")
-        self.model_based = None
-        if cfg.action_base == "model_based":
-            from deepgait_warp.controller.model_based import ModelBasedController
-
-            self.model_based = ModelBasedController().for_env(self)
         self.obs = self._observe()
 
     # -- rsl-rl VecEnv -----------------------------------------------------------------------
@@ -227,6 +238,8 @@ class ControllerEnv(VecEnv):
             self.plan = plan
         else:
             self.plan.assign(env_ids, plan)
+        if lib_rows is not None and self.plan_library.has_base_poses:
+            self._store_plan_bases(env_ids[lib_rows], self._library_bases)
 
         self.episode_length_buf[env_ids] = 0
         self.time_s[env_ids] = 0.0
@@ -255,10 +268,42 @@ class ControllerEnv(VecEnv):
             return None, None, xy, yaw
         rows = torch.rand(m, device=self.device, generator=self.gen) < share
         hold_s = self.cfg.episode_length_s + self.cfg.plan.margin_s
-        plan, lib_xy, lib_yaw, _ = self.plan_library.sample(int(rows.sum()), self.gen, self.foot_height_m, hold_s)
+        plan, lib_xy, lib_yaw, episodes = self.plan_library.sample(int(rows.sum()), self.gen, self.foot_height_m,
+                                                                   hold_s)
+        if self.plan_library.has_base_poses:
+            self._library_bases = self.plan_library.base_poses(episodes, plan)
         xy, yaw = xy.clone(), yaw.clone()
         xy[rows], yaw[rows] = lib_xy, lib_yaw
         return rows, plan, xy, yaw
+
+    def _store_plan_bases(self, rows: torch.Tensor, bases) -> None:
+        if self.plan_bases is None or self.plan_bases[2].shape[1] != bases[2].shape[1]:
+            n, p, dev = self.num_envs, bases[2].shape[1], self.device
+            self.plan_bases = (torch.zeros(n, p, 3, device=dev), torch.zeros(n, p, 3, device=dev),
+                               torch.full((n, p), float("inf"), device=dev))
+        for dst, src in zip(self.plan_bases, bases):
+            dst[rows] = src
+        for listener in list(self._plan_base_listeners):
+            listener.set_plan_base(rows, *bases)
+
+    def add_plan_base_listener(self, controller) -> None:
+        """``controller.set_plan_base(rows, base_w, euler, ref_time_s)`` is called with every reset's
+        planned bases from now on, and at once with the current ones."""
+        self._plan_base_listeners.add(controller)
+        if self.plan_bases is not None:
+            controller.set_plan_base(torch.arange(self.num_envs, device=self.device), *self.plan_bases)
+
+    def _check_action_base(self) -> None:
+        cfg = self.cfg
+        if cfg.action_base != "planned_base":
+            return
+        if self.plan_library is None or cfg.plan.library_share < 1.0:
+            raise UserInputError("action_base 'planned_base': follows the planner's base poses, which only plan files "
+                                 "hold; expected plan.library_share = 1 with a plan file (--plans FILE --plans-share 1)")
+        if not self.plan_library.has_base_poses:
+            raise UserInputError(f"action_base 'planned_base': plan file {self.plan_library.path!r} has no base poses "
+                                 "(written before they were recorded); expected a file from a current "
+                                 "'deepgait plans export'")
 
     def set_plans(self, plan: PhasePlan, env_ids: torch.Tensor | None = None) -> None:
         """Track an external plan (e.g. from ``plan_from_support_phases``) from now on."""

@@ -44,7 +44,9 @@ from deepgait_warp.learning.shipped import shipped_policy_path
 # The controller ships one policy, trained on Flat-World; it is used on every terrain.
 SHIPPED_POLICY = shipped_policy_path("controller", "flat_world")
 # The controllers `deepgait eval controller --controller` names (besides a policy file).
-CONTROLLERS = ("policy", "zero", "model_based")
+# planned_base: the model-based controller following the planner's base poses (plan files with base
+# poses only; the controller deployed under the planner).
+CONTROLLERS = ("policy", "zero", "model_based", "planned_base")
 
 
 def check_policy_layout(policy, option: str = "--policy") -> None:

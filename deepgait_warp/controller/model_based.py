@@ -226,20 +226,27 @@ class ModelBasedController:
 
 
 class ResidualPolicy:
-    """A policy trained with ``action_base = "model_based"`` (its actions are residuals on this
-    controller's joint targets), run in an environment whose actions move the default stance:
-    it returns that environment's actions for q* = q_model_based + action_scale * clip(a)."""
+    """A policy trained with ``action_base`` "model_based" or "planned_base" (its actions are
+    residuals on that controller's joint targets, ``action_base.py``), run in an environment whose
+    actions move the default stance: it returns that environment's actions for
+    q* = q_base_controller + action_scale * clip(a). Over the planned-base controller it takes the
+    planner's phase bases like that controller (``set_phase_base``)."""
 
-    def __init__(self, policy, action_scale: float, clip_actions: float, cfg: ModelBasedConfig | None = None):
+    def __init__(self, policy, action_scale: float, clip_actions: float, action_base: str = "model_based"):
         self.policy, self.action_scale, self.clip_actions = policy, float(action_scale), float(clip_actions)
+        self.action_base = action_base
         self.source = getattr(policy, "source", "residual policy")
         self.meta = getattr(policy, "meta", None)
-        self.cfg = cfg
         self.controller = None
 
     def for_env(self, env) -> "ResidualPolicy":
-        bound = ResidualPolicy(self.policy, self.action_scale, self.clip_actions, self.cfg)
-        bound.controller = ModelBasedController(self.cfg).for_env(env)
+        from deepgait_warp.controller.action_base import make_base_controller
+
+        bound = ResidualPolicy(self.policy, self.action_scale, self.clip_actions, self.action_base)
+        bound.controller = make_base_controller(self.action_base).for_env(env)
+        for name in ("set_phase_base", "set_plan_base"):
+            if hasattr(bound.controller, name):
+                setattr(bound, name, getattr(bound.controller, name))
         return bound
 
     def __call__(self, obs) -> torch.Tensor:
@@ -254,11 +261,13 @@ class ResidualPolicy:
 
 def as_env_controller(policy):
     """``policy`` as a controller for an environment whose actions move the default stance: a
-    residual policy (its checkpoint's config says ``action_base = "model_based"``) wrapped in
-    ``ResidualPolicy`` with the action scale it was trained with; any other policy unchanged."""
+    residual policy (its checkpoint's config names a residual ``action_base``) wrapped in
+    ``ResidualPolicy`` with the base and action scale it was trained with; any other policy unchanged."""
+    from deepgait_warp.controller.action_base import RESIDUAL_BASES
     from deepgait_warp.learning.run_config import env_table_of
 
     env_cfg = env_table_of(getattr(policy, "meta", None), "controller")
-    if env_cfg.get("action_base", "default_stance") != "model_based":
+    base = env_cfg.get("action_base", "default_stance")
+    if base not in RESIDUAL_BASES:
         return policy
-    return ResidualPolicy(policy, env_cfg["action_scale"], env_cfg["clip_actions"])
+    return ResidualPolicy(policy, env_cfg["action_scale"], env_cfg["clip_actions"], base)

@@ -18,6 +18,10 @@ Sampling rule (``PlanLibrary.sample``), for M robots being reset:
   runs out of plan);
 - no foothold bias: unlike the cyclic generator's targets, the planner chose these footholds on
   the terrain (away from edges and gaps); a random shift would undo that and leave z wrong.
+
+Files with the planner's base poses (``base_position``, ``base_euler``) also give, per sampled
+plan, each phase's planned base pose at its reference instant (``base_poses``): what the
+planned-base controller follows (``planned_base.py``).
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ import torch
 
 from deepgait_warp.controller.phase_plan import PhasePlan
 from deepgait_warp.errors import UserInputError
-from deepgait_warp.plan_file import ARRAY_KEYS, META_KEYS
+from deepgait_warp.plan_file import ARRAY_KEYS, META_KEYS, OPTIONAL_ARRAY_KEYS
 from deepgait_warp.plan_file import VERSION as PLAN_FILE_VERSION
 
 
@@ -51,6 +55,12 @@ class PlanLibrary:
     terrain_seed: int
     path: str = ""
     policy: str = ""
+    base_position: torch.Tensor | None = None   # (E, P, 3) m, the planner's base at each phase's reference instant
+    base_euler: torch.Tensor | None = None      # (E, P, 3) rad, roll, pitch, yaw
+
+    @property
+    def has_base_poses(self) -> bool:
+        return self.base_position is not None
 
     @property
     def num_episodes(self) -> int:
@@ -62,8 +72,9 @@ class PlanLibrary:
 
     def to(self, device) -> "PlanLibrary":
         moved = {f.name: getattr(self, f.name) for f in fields(self)}
-        for k in ARRAY_KEYS:
-            moved[k] = moved[k].to(device)
+        for k in ARRAY_KEYS + OPTIONAL_ARRAY_KEYS:
+            if moved[k] is not None:
+                moved[k] = moved[k].to(device)
         return PlanLibrary(**moved)
 
     def sample(self, m: int, generator: torch.Generator, foot_height_m: float = 0.0, hold_s: float = 10.0
@@ -72,17 +83,7 @@ class PlanLibrary:
         spawn yaw (m,), episode index (m,))."""
         dev = self.footholds.device
         ep = torch.randint(0, self.num_episodes, (m,), device=dev, generator=generator)
-        n_valid = self.num_phases[ep]
-        p = self.max_phases + 1                               # room for the held stance after the last phase
-        phase = torch.arange(p, device=dev).unsqueeze(0)
-        held = phase >= n_valid.unsqueeze(1)                  # (m, P+1): past the last valid phase
-        src = torch.minimum(phase, (n_valid - 1).unsqueeze(1))  # the held slots repeat the last valid one
-
-        def take(x: torch.Tensor) -> torch.Tensor:
-            rows = x[ep]
-            idx = src.view(m, p, *([1] * (rows.dim() - 2))).expand(m, p, *rows.shape[2:])
-            return torch.gather(rows, 1, idx)
-
+        held, take = self._slots(ep, self.max_phases + 1)   # room for the held stance after the last phase
         feet = take(self.footholds) + torch.tensor([0.0, 0.0, float(foot_height_m)], device=dev)
         contacts = take(self.contacts) | held.unsqueeze(-1)
         t_e = take(self.t_elapsed)
@@ -90,6 +91,34 @@ class PlanLibrary:
         plan = PhasePlan.build(feet, contacts, durations.clamp(min=1e-3), t0=t_e[:, 0].clone())
         pose = self.start_pose[ep]
         return plan, pose[:, :2].clone(), pose[:, 2].clone(), ep
+
+    def base_poses(self, ep: torch.Tensor, plan: PhasePlan) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """For episodes ``ep`` (m,) and their plans from ``sample``: the planned base position (m, P+1, 3),
+        roll/pitch/yaw (m, P+1, 3) and the plan time of each phase's reference instant (m, P+1); the
+        held stance after the last phase has none (+inf: the controller holds the last pose)."""
+        if not self.has_base_poses:
+            raise ValueError(f"plan library {self.path!r} has no base poses")
+        held, take = self._slots(ep, plan.num_phases)
+        start = plan.phase_end - plan.durations
+        ref_time = torch.where(held, torch.full_like(start, float("inf")), start + take(self.t_elapsed))
+        return take(self.base_position), take(self.base_euler), ref_time
+
+    def _slots(self, ep: torch.Tensor, p: int):
+        """For episodes ``ep`` (m,) laid out on ``p`` slots: which slots lie past the episode's last
+        valid phase (m, p) and a function gathering an (E, P, ...) array onto the slots (the held
+        slots repeat the last valid phase)."""
+        m = int(ep.numel())
+        n_valid = self.num_phases[ep]
+        phase = torch.arange(p, device=ep.device).unsqueeze(0)
+        held = phase >= n_valid.unsqueeze(1)
+        src = torch.minimum(phase, (n_valid - 1).unsqueeze(1))
+
+        def take(x: torch.Tensor) -> torch.Tensor:
+            rows = x[ep]
+            idx = src.view(m, p, *([1] * (rows.dim() - 2))).expand(m, p, *rows.shape[2:])
+            return torch.gather(rows, 1, idx)
+
+        return held, take
 
 
 def _fail(path, what: str):
@@ -130,7 +159,14 @@ def load_plan_library(path: str | Path, terrain: str | None = None, terrain_seed
     n = data["num_phases"]
     if not np.issubdtype(n.dtype, np.integer) or (n < 1).any() or (n > p).any():
         _fail(path, f"num_phases must be integers in [1, {p}]; got {n.min()} .. {n.max()}")
-    for key in ("footholds", "t_elapsed", "t_switch", "start_pose"):
+    present = [k for k in OPTIONAL_ARRAY_KEYS if k in data]
+    if present and len(present) != len(OPTIONAL_ARRAY_KEYS):
+        _fail(path, f"has {present[0]} without {', '.join(k for k in OPTIONAL_ARRAY_KEYS if k not in data)}; "
+                    f"expected all of {', '.join(OPTIONAL_ARRAY_KEYS)} or none")
+    for key in present:
+        if data[key].shape != (e, p, 3):
+            _fail(path, f"{key} has shape {data[key].shape}; expected {(e, p, 3)} (footholds are {f.shape})")
+    for key in ("footholds", "t_elapsed", "t_switch", "start_pose", *present):
         if not np.isfinite(data[key]).all():
             _fail(path, f"{key} holds non-finite values")
     if (data["t_elapsed"] < 0).any() or (data["t_switch"] < 0).any():
@@ -144,4 +180,5 @@ def load_plan_library(path: str | Path, terrain: str | None = None, terrain_seed
         t_elapsed=as_t(data["t_elapsed"], torch.float32), t_switch=as_t(data["t_switch"], torch.float32),
         num_phases=as_t(n, torch.long), start_pose=as_t(data["start_pose"], torch.float32),
         reached=as_t(data["reached"].astype(bool), torch.bool), terrain=lib_terrain, terrain_seed=lib_seed,
-        path=str(path), policy=str(data["policy"]) if "policy" in data else "")
+        path=str(path), policy=str(data["policy"]) if "policy" in data else "",
+        **{k: as_t(data[k], torch.float32) for k in present})

@@ -53,7 +53,7 @@ def planner_for(name: str, policy, action_cfg, budget: int, gap_depth_m: float):
 def controller_for(name: str, controller_policy=None):
     """The controller of a --controller name (a policy must be given for "policy")."""
     from deepgait_warp.controller.model_based import ModelBasedController, as_env_controller
-    from deepgait_warp.deployment.planned_base import PlannedBaseController
+    from deepgait_warp.controller.planned_base import PlannedBaseController
 
     if name == "planned_base":
         return PlannedBaseController()

@@ -42,6 +42,10 @@ def register(subparsers) -> None:
     p.add_argument("--min-phases", type=int_at_least(1), default=None,
                    help="keep episodes with at least this many phases, the initial one included (default 5)")
     p.add_argument("--feasibility", choices=("lp", "static"), default="lp", help="transition check (default: the LP)")
+    p.add_argument("--section", default=None,
+                   help="episodes that cross this section of the terrain, or 'all' (shared out among its sections)")
+    p.add_argument("--terrain-seed", type=int_at_least(0), default=None,
+                   help="layout seed of the terrain (default: the one the policy trained on)")
     p.set_defaults(func=cmd_plans_export)
 
 
@@ -140,7 +144,7 @@ def cmd_train(args) -> int:
 
 
 def _terrain_overrides(args) -> dict:
-    """--terrain-seed / --terrain-file as config overrides (eval planner only)."""
+    """--terrain-seed / --terrain-file as config overrides (eval planner; plans export: --terrain-seed)."""
     out = {}
     if getattr(args, "terrain_seed", None) is not None:
         out["terrain_seed"] = args.terrain_seed
@@ -279,7 +283,8 @@ def cmd_plans_export(args) -> int:
         raise UserInputError(f"--out: {args.out!r} must end in .npz")
     path, policy, cfg = _policy_and_config(args, args.episodes)
     min_phases = DEFAULT_MIN_PHASES if args.min_phases is None else args.min_phases
-    summary = export_plan_library(policy, cfg, args.out, policy_path=path, min_phases=min_phases)
+    summary = export_plan_library(policy, cfg, args.out, policy_path=path, min_phases=min_phases,
+                                  section=args.section)
     print(format_summary(summary))
     return 0
 

@@ -36,9 +36,9 @@ DEFAULT_MIN_PHASES = 5
 def rollout_phases(policy, cfg: PlannerEnvConfig, env=None) -> dict[str, torch.Tensor]:
     """Run each of the env's ``cfg.num_envs`` environments for its first episode, batched.
 
-    Returns footholds (E,P,4,3), contacts (E,P,4), t_elapsed/t_switch (E,P), num_phases (E,),
-    start_pose (E,3) and reached (E,), P = max_phases + 1, slots past ``num_phases`` padded
-    with the last valid phase."""
+    Returns feet (E,P,4,3), contacts (E,P,4), t_elapsed/t_switch (E,P), the base's position and
+    euler (E,P,3), num_phases (E,), start_pose (E,3) and reached (E,), P = max_phases + 1, slots
+    past ``num_phases`` padded with the last valid phase."""
     from deepgait_warp.planner.env import PlannerEnv
 
     env = env or PlannerEnv(cfg)
@@ -46,7 +46,7 @@ def rollout_phases(policy, cfg: PlannerEnvConfig, env=None) -> dict[str, torch.T
     first = env.phase.clone()
     # One slot per phase; slot 0 is the initial phase, later slots are filled as proposals are accepted.
     buf = {name: getattr(first, name).unsqueeze(1).repeat(1, p, *([1] * (getattr(first, name).dim() - 1)))
-           for name in ("feet", "contacts", "t_elapsed", "t_switch")}
+           for name in ("feet", "contacts", "t_elapsed", "t_switch", "position", "euler")}
     count = torch.ones(e, dtype=torch.long, device=env.device)
     active = torch.ones(e, dtype=torch.bool, device=env.device)
     reached = torch.zeros(e, dtype=torch.bool, device=env.device)
@@ -77,16 +77,59 @@ def rollout_phases(policy, cfg: PlannerEnvConfig, env=None) -> dict[str, torch.T
     return out
 
 
+def rollout_sections(policy, cfg: PlannerEnvConfig, section_choice: str) -> dict[str, torch.Tensor]:
+    """``rollout_phases`` over crossings of the terrain's sections (``section_choice``: a section
+    name or "all"): ``cfg.num_envs`` episodes shared out among them, each section with its phase
+    budget (``planner.sections``); one set of arrays, P the longest budget + 1."""
+    import dataclasses
+
+    from deepgait_warp.planner.config import load_env_terrain
+    from deepgait_warp.planner.env import PlannerEnv
+    from deepgait_warp.planner.sections import phase_budget, select_sections
+    from deepgait_warp.planner.terrain_view import TerrainView
+
+    terrain = load_env_terrain(cfg)
+    sections = select_sections(terrain, section_choice)
+    if cfg.num_envs < len(sections):
+        raise UserInputError(f"--episodes: {cfg.num_envs} is too few for {len(sections)} sections; expected at least "
+                             f"one episode per section")
+    view = TerrainView(terrain, device=cfg.device)
+    share = -(-cfg.num_envs // len(sections))
+    runs = []
+    for i, section in enumerate(sections):
+        ep = cfg.episode
+        budget = phase_budget(section, ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)
+        count = min(share, cfg.num_envs - i * share)
+        if count <= 0:
+            break
+        sub = dataclasses.replace(cfg, num_envs=count, seed=cfg.seed + i,
+                                  episode=dataclasses.replace(ep, max_phases=budget))
+        runs.append(rollout_phases(policy, sub, PlannerEnv(sub, view=view, section=section)))
+    p = max(r["feet"].shape[1] for r in runs)
+    out = {}
+    for name in runs[0]:
+        parts = []
+        for r in runs:
+            x = r[name]
+            if x.dim() >= 2 and x.shape[1] < p and name not in ("start_pose",):
+                pad = x[:, -1:].expand(x.shape[0], p - x.shape[1], *x.shape[2:])
+                x = torch.cat([x, pad], 1)
+            parts.append(x)
+        out[name] = torch.cat(parts, 0)
+    return out
+
+
 def export_plan_library(policy, cfg: PlannerEnvConfig, out_path: str | Path, policy_path: str | Path = "",
-                        min_phases: int = DEFAULT_MIN_PHASES) -> dict:
-    """Roll out ``cfg.num_envs`` episodes, keep those with >= ``min_phases`` phases, write the
-    file (format in the module doc). Returns a summary: episodes, kept, mean_phases, reached."""
+                        min_phases: int = DEFAULT_MIN_PHASES, section: str | None = None) -> dict:
+    """Roll out ``cfg.num_envs`` episodes (with ``section``: crossings of that section, or of every
+    section with "all"), keep those with >= ``min_phases`` phases, write the file (format in the
+    module doc). Returns a summary: episodes, kept, mean_phases, reached."""
     out_path = Path(out_path)
     if out_path.suffix.lower() != ".npz":
         raise UserInputError(f"--out: {str(out_path)!r} must end in .npz")
     if min_phases < 1:
         raise UserInputError(f"--min-phases: {min_phases} is out of range; expected an integer >= 1")
-    run = rollout_phases(policy, cfg)
+    run = rollout_phases(policy, cfg) if section is None else rollout_sections(policy, cfg, section)
     keep = (run["num_phases"] >= min_phases).cpu()
     kept = int(keep.sum())
     if kept == 0:
@@ -102,6 +145,8 @@ def export_plan_library(policy, cfg: PlannerEnvConfig, out_path: str | Path, pol
         "num_phases": np_(run["num_phases"], np.int64),
         "start_pose": np_(run["start_pose"], np.float32),
         "reached": np_(run["reached"], bool),
+        "base_position": np_(run["position"], np.float32),
+        "base_euler": np_(run["euler"], np.float32),
         "terrain": np.array(cfg.terrain),
         "terrain_seed": np.array(cfg.terrain_seed, dtype=np.int64),
         "seed": np.array(cfg.seed, dtype=np.int64),
@@ -110,12 +155,15 @@ def export_plan_library(policy, cfg: PlannerEnvConfig, out_path: str | Path, pol
     }
     with atomic_path(out_path) as tmp, open(tmp, "wb") as f:  # a file object: np.savez adds no suffix
         np.savez_compressed(f, **data)
-    return {"path": str(out_path), "terrain": cfg.terrain, "episodes": cfg.num_envs, "kept": kept,
+    return {"path": str(out_path), "terrain": cfg.terrain, "section": section, "episodes": cfg.num_envs, "kept": kept,
             "mean_phases": float(data["num_phases"].mean()), "reached": int(data["reached"].sum()),
             "min_phases": min_phases}
 
 
 def format_summary(s: dict) -> str:
-    return (f"wrote {s['path']}: {s['kept']} of {s['episodes']} episodes on {s['terrain']} kept "
+    section = s.get("section")
+    where = (s["terrain"] if section is None else
+             f"{s['terrain']} ({'crossings of every section' if section == 'all' else 'crossings of ' + section})")
+    return (f"wrote {s['path']}: {s['kept']} of {s['episodes']} episodes on {where} kept "
             f"(>= {s['min_phases']} phases), {s['mean_phases']:.1f} phases on average, "
             f"{s['reached']} reached the goal")

@@ -1,7 +1,10 @@
-"""The model-based controller with the planner's base motion: in deployment the plan comes with
-the base position and heading the planner proposed for each phase (at its reference instant,
-checked by the transition LP), so the desired base frame follows them instead of the
-controller's own support-point heuristic. Roll and pitch are corrected towards level by default;
+"""The model-based controller with the planner's base motion: a plan from the planner comes with
+the base position and heading it proposed for each phase (at its reference instant, checked by
+the transition LP), so the desired base frame follows them instead of the controller's own
+support-point heuristic. In deployment the hierarchy tells it each phase as it writes it
+(``set_phase_base``); in training, plan files with base poses (``plan_library.py``) give whole
+plans at a reset (``set_plan_base``), so a residual policy (``action_base = "planned_base"``)
+learns on the base it is deployed on. Roll and pitch are corrected towards level by default;
 ``follow_planned_attitude`` corrects them towards the planned ones instead (on stairs the planner
 tilts the base with the flight), which cost Random-Stairs' steps up 72 -> 31 % ESR in physics
 (docs/results.md, "Stairs in the LP").
@@ -40,16 +43,29 @@ class PlannedBaseController(ModelBasedController):
         bound.support_weight = self.support_weight
         bound.lead_s = self.lead_s
         bound.follow_planned_attitude = self.follow_planned_attitude
-        n, p, dev = env.num_envs, env.plan.num_phases, env.device
-        bound.base_w = torch.zeros(n, p, 3, device=dev)
-        bound.base_euler = torch.zeros(n, p, 3, device=dev)
-        bound.ref_time_s = torch.full((n, p), float("inf"), device=dev)
+        bound._allocate(env.plan.num_phases if env.plan is not None else 1)
+        if hasattr(env, "add_plan_base_listener"):   # plans from a file with base poses
+            env.add_plan_base_listener(bound)
         return bound
+
+    def _allocate(self, num_phases: int) -> None:
+        n, dev = self.env.num_envs, self.env.device
+        self.base_w = torch.zeros(n, num_phases, 3, device=dev)
+        self.base_euler = torch.zeros(n, num_phases, 3, device=dev)
+        self.ref_time_s = torch.full((n, num_phases), float("inf"), device=dev)
+
+    def _match_plan(self) -> None:
+        """The env's plan may be replaced by one with another number of phases (the deployment's):
+        the per-phase buffers follow it, empty (nothing planned)."""
+        p = self.env.plan.num_phases
+        if self.ref_time_s.shape[1] != p:
+            self._allocate(p)
 
     def set_phase_base(self, rows: torch.Tensor, slot: torch.Tensor, base_w: torch.Tensor,
                        euler: torch.Tensor, ref_time_s: torch.Tensor) -> None:
         """Phase ``slot`` (M,) of robots ``rows`` (M,): its planned base pose and plan time; later
         phases are cleared (not planned yet)."""
+        self._match_plan()
         later = torch.arange(self.ref_time_s.shape[1], device=slot.device).unsqueeze(0) > slot.unsqueeze(1)
         self.ref_time_s[rows] = torch.where(later, torch.full_like(self.ref_time_s[rows], float("inf")),
                                             self.ref_time_s[rows])
@@ -57,7 +73,17 @@ class PlannedBaseController(ModelBasedController):
         self.base_euler[rows, slot] = euler.float()
         self.ref_time_s[rows, slot] = ref_time_s.float()
 
+    def set_plan_base(self, rows: torch.Tensor, base_w: torch.Tensor, euler: torch.Tensor,
+                      ref_time_s: torch.Tensor) -> None:
+        """Every phase of robots ``rows`` (M,) at once: base poses (M, P, 3), (M, P, 3) and plan
+        times (M, P) (+inf: not planned), P the env plan's phases."""
+        self._match_plan()
+        self.base_w[rows] = base_w.float()
+        self.base_euler[rows] = euler.float()
+        self.ref_time_s[rows] = ref_time_s.float()
+
     def _desired_base(self, plan, rows, idx, eta):
+        self._match_plan()
         t = self.env.time_s + plan.t0 + self.lead_s
         p = self.ref_time_s.shape[1]
         nxt = (self.ref_time_s <= t.unsqueeze(1)).sum(1).clamp(1, p - 1)            # first pose ahead
