@@ -375,3 +375,16 @@ def test_plans_export_by_section_writes_crossings_with_base_poses(tmp_path, caps
     assert torch.equal(again.footholds, lib.footholds) and torch.equal(again.base_position, lib.base_position)
     assert main(argv[:7] + ["nowhere"] + argv[8:]) == 2
     assert "unknown section 'nowhere'" in _one_error_line(capsys)
+
+
+def test_planned_bases_follow_a_plan_padded_to_the_cyclic_plans_length(library):
+    """With long episodes the env pads library plans to the cyclic generator's phase count; the
+    planned bases are padded alike (held, no reference instant)."""
+    env, _ = make_env(library, 1.0, action_base="planned_base", episode_length_s=30.0)
+    lib = env.plan_library
+    p = env.plan.num_phases
+    assert p > lib.max_phases + 1
+    base_w, _, ref_time = env.plan_bases
+    assert base_w.shape == (6, p, 3) and env.model_based.ref_time_s.shape == (6, p)
+    assert torch.isinf(ref_time[:, lib.max_phases + 1:]).all()
+    env.step(torch.zeros(6, 12))

@@ -277,8 +277,15 @@ class ControllerEnv(VecEnv):
         return rows, plan, xy, yaw
 
     def _store_plan_bases(self, rows: torch.Tensor, bases) -> None:
-        if self.plan_bases is None or self.plan_bases[2].shape[1] != bases[2].shape[1]:
-            n, p, dev = self.num_envs, bases[2].shape[1], self.device
+        p = self.plan.num_phases
+        if bases[2].shape[1] < p:   # the plan was padded to the cyclic plans' length: no base there
+            extra = p - bases[2].shape[1]
+            base_w, euler, ref = bases
+            bases = (torch.cat([base_w, base_w[:, -1:].expand(-1, extra, 3)], 1),
+                     torch.cat([euler, euler[:, -1:].expand(-1, extra, 3)], 1),
+                     torch.cat([ref, torch.full_like(ref[:, :1], float("inf")).expand(-1, extra)], 1))
+        if self.plan_bases is None or self.plan_bases[2].shape[1] != p:
+            n, dev = self.num_envs, self.device
             self.plan_bases = (torch.zeros(n, p, 3, device=dev), torch.zeros(n, p, 3, device=dev),
                                torch.full((n, p), float("inf"), device=dev))
         for dst, src in zip(self.plan_bases, bases):
