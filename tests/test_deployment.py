@@ -50,7 +50,7 @@ def test_rescan_moves_only_the_touchdowns_that_lay_in_the_rewritten_phases():
     assert tracker.pointer[0].tolist() == [2, 4, 0, 6]
 
 
-def _hierarchy(n=2, goal_at_start=False, transition=None, max_phases=8, seed=3):
+def _hierarchy(n=2, goal_at_start=False, transition=None, max_phases=8, seed=3, controller=None):
     from deepgait_warp.deployment.hierarchy import Hierarchy
     from deepgait_warp.controller.planned_base import PlannedBaseController
     from deepgait_warp.planner.env import PlannerEnv
@@ -64,8 +64,26 @@ def _hierarchy(n=2, goal_at_start=False, transition=None, max_phases=8, seed=3):
     start, goal = penv.phase.clone(), penv.goal.clone()
     if goal_at_start:
         goal = start.position.clone()
-    return Hierarchy(policy, PlannedBaseController(), cfg, penv.view, transition or penv.transition, start, goal,
-                     max_phases, seed=seed)
+    return Hierarchy(policy, controller or PlannedBaseController(), cfg, penv.view, transition or penv.transition,
+                     start, goal, max_phases, seed=seed)
+
+
+def test_a_zero_residual_over_the_planned_base_walks_like_the_planned_base_controller():
+    """A residual trained with action_base planned_base is deployed over that controller: told each
+    planned phase by the hierarchy, its zero residual gives the controller's own trajectory."""
+    from deepgait_warp.controller.model_based import ResidualPolicy
+
+    def zero(obs):
+        return torch.zeros(obs["actor"].shape[0], 12)
+
+    plain = _hierarchy(n=2, max_phases=6)
+    residual = _hierarchy(n=2, max_phases=6, controller=ResidualPolicy(zero, 0.1, 4.0, "planned_base"))
+    for _ in range(120):
+        plain.step()
+        residual.step()
+    assert (plain.phases_used >= 1).all()
+    assert torch.allclose(plain.env.state.base_pos_w, residual.env.state.base_pos_w, atol=1e-5)
+    assert torch.equal(plain.phases_used, residual.phases_used)
 
 
 def test_a_goal_at_the_start_is_reached_at_once_without_a_fall():
