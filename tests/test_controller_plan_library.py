@@ -42,7 +42,7 @@ def library(tmp_path_factory):
 def make_env(path, share: float, n: int = 6, seed: int = 0, **kw):
     plan = PlanConfig(library_path=str(path) if path else "", library_share=share)
     cfg = ControllerEnvConfig(num_envs=n, episode_length_s=kw.pop("episode_length_s", 1.0), plan=plan,
-                              reset=ResetConfig(roll_pitch_range_rad=0.0), **kw)
+                              reset=kw.pop("reset", ResetConfig(roll_pitch_range_rad=0.0)), **kw)
     be = FakePhysics(n)
     return ControllerEnv(cfg, physics=be, seed=seed), be
 
@@ -284,7 +284,10 @@ def test_rollout_is_batched_and_deterministic():
 def test_sampled_plans_come_with_the_planned_base_of_each_phase(library):
     lib = load_plan_library(library)
     assert lib.has_base_poses
-    plan, xy, _, ep = lib.sample(8, torch.Generator().manual_seed(4), foot_height_m=FOOT_H, hold_s=10.0)
+    plan, xy, _, ep = lib.sample(8, torch.Generator().manual_seed(4), foot_height_m=FOOT_H, hold_s=10.0,
+                                 settle_s=0.5)
+    # The initial four-foot stance lasts the settling time longer; the later phases as planned.
+    assert torch.allclose(plan.durations[:, 0], lib.t_elapsed[ep, 0] + lib.t_switch[ep, 0] + 0.5)
     base_w, euler, ref_time = lib.base_poses(ep, plan)
     assert base_w.shape == euler.shape == (8, plan.num_phases, 3) and ref_time.shape == (8, plan.num_phases)
     n = lib.num_phases[ep]
@@ -388,3 +391,25 @@ def test_planned_bases_follow_a_plan_padded_to_the_cyclic_plans_length(library):
     assert base_w.shape == (6, p, 3) and env.model_based.ref_time_s.shape == (6, p)
     assert torch.isinf(ref_time[:, lib.max_phases + 1:]).all()
     env.step(torch.zeros(6, 12))
+
+
+def test_library_robots_spawn_with_each_foot_over_its_first_foothold_on_two_levels(library, tmp_path):
+    """On stairs a plan's first footholds lie on two levels: the spawned joints put every foot (by
+    forward kinematics) over its own foothold, below the planned base, not at one stance height."""
+    from deepgait_warp.robot.kinematics import forward_kinematics
+
+    data = dict(np.load(library))
+    data["footholds"] = data["footholds"].copy()
+    data["footholds"][:, :, :2, 2] += 0.10                    # front feet on a 10 cm step (the fake ground is flat)
+    stairs = _write(tmp_path / "stairs.npz", data)
+    env, be = make_env(stairs, 1.0, action_base="planned_base",
+                       reset=ResetConfig(roll_pitch_range_rad=0.0, joint_noise_rad=0.0))
+    lib = env.plan_library
+    d = (be.base_pos[:, None, :2] - lib.start_pose[None, :, :2]).norm(dim=-1)
+    ep = d.argmin(1)
+    feet_b = forward_kinematics(be.q, point="centre")         # (N, 4, 3) in the level, yawed base frame
+    feet_w_z = be.base_pos[:, 2:3] + feet_b[..., 2]
+    clearance = env.cfg.reset.spawn_clearance_m
+    expected = lib.footholds[ep, 0, :, 2] + FOOT_H + clearance   # each foot hangs `clearance` above its foothold
+    assert torch.allclose(feet_w_z, expected, atol=2e-3)
+    assert torch.allclose(be.base_pos[:, 2], lib.base_position[ep, 0, 2] + clearance, atol=2e-3)

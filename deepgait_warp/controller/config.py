@@ -63,6 +63,9 @@ class PlanConfig:
     # the share of resets that draw their plan and spawn pose from it (the rest: the generator).
     library_path: str = ""
     library_share: float = field(default=0.0, metadata=bounds(0.0, 1.0))
+    # A library plan's initial four-foot stance lasts this much longer, so that the robot settles on
+    # its first footholds before the first lift (deployment settles 0.5 s too).
+    library_settle_s: float = field(default=0.5, metadata=bounds(0.0, 5.0))
 
     def check(self, where: str) -> None:
         if self.library_share > 0.0 and not self.library_path:

@@ -207,13 +207,20 @@ class ControllerEnv(VecEnv):
         quat = rpy_to_quat(torch.stack([roll, pitch, yaw], dim=-1))
         noise = uni(rc.joint_noise_rad, m, 12)
         # Stance feet in the base frame: the default stance, or for library robots their plan's
-        # first footholds (the planner's stance, ~10 cm narrower and shorter) at the default
-        # stance height, reached by inverse kinematics, so that they start on their first targets.
+        # first footholds (the planner's stance, ~10 cm narrower and shorter; on stairs, on two
+        # levels) below the planned base (or the default stance height over their mean height),
+        # reached by inverse kinematics, so that they start on their first targets.
         fb = self._stance_feet_b.expand(m, 4, 3).clone()
         joints = self.default_joint_pos.expand(m, 12).clone()
         if lib_rows is not None and bool(lib_rows.any()):
-            d = lib_plan.footholds[:, 0, :, :2] - xy[lib_rows].unsqueeze(1)
+            first = lib_plan.footholds[:, 0]                                   # foot points, world
+            d = first[..., :2] - xy[lib_rows].unsqueeze(1)
             fb[lib_rows, :, :2] = rotate_xy_by_yaw(d, -yaw[lib_rows])
+            if self.plan_library.has_base_poses:
+                base_z = self._library_bases[0][:, 0, 2]
+            else:
+                base_z = first[..., 2].mean(1) - self._stance_feet_b[:, 2].mean()
+            fb[lib_rows, :, 2] = first[..., 2] - base_z.unsqueeze(1)
             joints[lib_rows] = inverse_kinematics(fb[lib_rows], self.cfg.reset.shank_length_m or None)[0].float()
         joints = joints + noise
         # Initial footholds: those stance feet under the spawned (yawed) base, on the ground.
@@ -269,7 +276,7 @@ class ControllerEnv(VecEnv):
         rows = torch.rand(m, device=self.device, generator=self.gen) < share
         hold_s = self.cfg.episode_length_s + self.cfg.plan.margin_s
         plan, lib_xy, lib_yaw, episodes = self.plan_library.sample(int(rows.sum()), self.gen, self.foot_height_m,
-                                                                   hold_s)
+                                                                   hold_s, self.cfg.plan.library_settle_s)
         if self.plan_library.has_base_poses:
             self._library_bases = self.plan_library.base_poses(episodes, plan)
         xy, yaw = xy.clone(), yaw.clone()

@@ -13,6 +13,8 @@ Sampling rule (``PlanLibrary.sample``), for M robots being reset:
 - phase s of the plan has the episode's footholds + ``foot_height_m`` in z (targets refer to the
   foot point the backend reports), its contacts, and lasts t_elapsed + t_switch; the clock starts
   at the first phase's reference instant (t0 = its t_elapsed), as in ``plan_from_support_phases``;
+- the first phase (every episode starts on four feet) lasts ``settle_s`` longer: the robot, dropped
+  onto its first footholds, settles before its first foot lifts, as in deployment;
 - after the episode's last valid phase the plan holds that phase's footholds as an all-feet
   stance for ``hold_s`` (the env passes episode_length_s + margin_s, so a short episode never
   runs out of plan);
@@ -77,8 +79,8 @@ class PlanLibrary:
                 moved[k] = moved[k].to(device)
         return PlanLibrary(**moved)
 
-    def sample(self, m: int, generator: torch.Generator, foot_height_m: float = 0.0, hold_s: float = 10.0
-               ) -> tuple[PhasePlan, torch.Tensor, torch.Tensor, torch.Tensor]:
+    def sample(self, m: int, generator: torch.Generator, foot_height_m: float = 0.0, hold_s: float = 10.0,
+               settle_s: float = 0.0) -> tuple[PhasePlan, torch.Tensor, torch.Tensor, torch.Tensor]:
         """Plans for ``m`` robots (rule in the module doc): (plan with P + 1 phases, spawn xy (m,2),
         spawn yaw (m,), episode index (m,))."""
         dev = self.footholds.device
@@ -88,6 +90,7 @@ class PlanLibrary:
         contacts = take(self.contacts) | held.unsqueeze(-1)
         t_e = take(self.t_elapsed)
         durations = torch.where(held, torch.full_like(t_e, float(hold_s)), t_e + take(self.t_switch))
+        durations[:, 0] += float(settle_s)     # the initial four-foot stance, longer by the settling time
         plan = PhasePlan.build(feet, contacts, durations.clamp(min=1e-3), t0=t_e[:, 0].clone())
         pose = self.start_pose[ep]
         return plan, pose[:, :2].clone(), pose[:, 2].clone(), ep
