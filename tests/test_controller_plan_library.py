@@ -215,11 +215,16 @@ def _one_error_line(capsys) -> str:
     ["train", "controller", "--iterations", "1", "--run-dir", "X", "--plans-share", "0.5"],
     ["train", "controller", "--iterations", "1", "--run-dir", "X", "--plans", "p.npz", "--plans-share", "1.5"],
     ["train", "controller", "--iterations", "1", "--run-dir", "X", "--plans", "p.npz", "--plans-share", "half"],
+    ["train", "controller", "--iterations", "1", "--run-dir", "X", "--num-envs", "2", "--action-base", "planned_base"],
+    ["eval", "controller", "--controller", "planned_base", "--num-envs", "2", "--episodes", "1"],
+    ["train", "controller", "--iterations", "1", "--run-dir", "X", "--terrain-seed", "-1"],
+    ["plans", "export", "--terrain", "random_stairs", "--episodes", "2", "--out", "x.npz", "--section", "nowhere"],
 ])
 def test_bad_cli_input_exits_2_with_one_line(argv, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert main(argv) == 2
     _one_error_line(capsys)
+    assert not (tmp_path / "X").exists() and not (tmp_path / "x.npz").exists()   # nothing half-written
 
 
 def test_export_then_eval_controller_on_the_plans(tmp_path, capsys, library):
@@ -376,8 +381,6 @@ def test_plans_export_by_section_writes_crossings_with_base_poses(tmp_path, caps
     assert main(argv[:-1] + [str(tmp_path / "again.npz")]) == 0
     again = load_plan_library(tmp_path / "again.npz", "random_stairs", 3)
     assert torch.equal(again.footholds, lib.footholds) and torch.equal(again.base_position, lib.base_position)
-    assert main(argv[:7] + ["nowhere"] + argv[8:]) == 2
-    assert "unknown section 'nowhere'" in _one_error_line(capsys)
 
 
 def test_planned_bases_follow_a_plan_padded_to_the_cyclic_plans_length(library):

@@ -121,13 +121,13 @@ class ControllerEnv(VecEnv):
             skip_s=cfg.reset.metrics_skip_s, stance_height_m=float(-self._stance_feet_b[:, 2].mean()),
             min_flight_s=cfg.metrics.min_flight_s, min_lift_m=cfg.metrics.min_lift_m)
         self.plan: PhasePlan | None = None
-        # The controller a residual policy acts on (None: the default stance), bound before the
-        # first reset so that it sees every plan's base poses.
         self._check_action_base()
         # Plans from a file with base poses: each robot's planned base per phase ((N,P,3), (N,P,3),
         # (N,P) plan times), given at every reset to the controllers that follow it (planned_base.py).
         self.plan_bases: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None
         self._plan_base_listeners = weakref.WeakSet()
+        # The controller a residual policy acts on (None: the default stance), bound before the
+        # first reset so that it sees every plan's base poses.
         base_controller = make_base_controller(cfg.action_base)
         self.model_based = None if base_controller is None else base_controller.for_env(self)
         self.reset_idx(torch.arange(n, device=dev))
@@ -202,7 +202,7 @@ class ControllerEnv(VecEnv):
             xy = torch.zeros(m, 2, device=dev)
             yaw = uni(rc.yaw_range_rad, m)
         # Library robots spawn where their planner episode started.
-        lib_rows, lib_plan, xy, yaw = self._library_plans(m, xy, yaw)
+        lib_rows, lib_plan, lib_bases, xy, yaw = self._library_plans(m, xy, yaw)
         roll, pitch = uni(rc.roll_pitch_range_rad, m), uni(rc.roll_pitch_range_rad, m)
         quat = rpy_to_quat(torch.stack([roll, pitch, yaw], dim=-1))
         noise = uni(rc.joint_noise_rad, m, 12)
@@ -216,8 +216,8 @@ class ControllerEnv(VecEnv):
             first = lib_plan.footholds[:, 0]                                   # foot points, world
             d = first[..., :2] - xy[lib_rows].unsqueeze(1)
             fb[lib_rows, :, :2] = rotate_xy_by_yaw(d, -yaw[lib_rows])
-            if self.plan_library.has_base_poses:
-                base_z = self._library_bases[0][:, 0, 2]
+            if lib_bases is not None:
+                base_z = lib_bases[0][:, 0, 2]
             else:
                 base_z = first[..., 2].mean(1) - self._stance_feet_b[:, 2].mean()
             fb[lib_rows, :, 2] = first[..., 2] - base_z.unsqueeze(1)
@@ -245,8 +245,8 @@ class ControllerEnv(VecEnv):
             self.plan = plan
         else:
             self.plan.assign(env_ids, plan)
-        if lib_rows is not None and self.plan_library.has_base_poses:
-            self._store_plan_bases(env_ids[lib_rows], self._library_bases)
+        if lib_bases is not None:
+            self._store_plan_bases(env_ids[lib_rows], lib_bases)
 
         self.episode_length_buf[env_ids] = 0
         self.time_s[env_ids] = 0.0
@@ -267,21 +267,21 @@ class ControllerEnv(VecEnv):
         self.obs = self._observe()
 
     def _library_plans(self, m: int, xy: torch.Tensor, yaw: torch.Tensor):
-        """Which of ``m`` resets draw a library plan ((M,) bool, from ``self.gen``), their plans, and
-        the spawn xy/yaw with those rows replaced by their episodes' start poses. Without a library
-        or at share 0 it draws nothing (rows and plan None), so such runs repeat cyclic-only ones."""
+        """Which of ``m`` resets draw a library plan ((M,) bool, from ``self.gen``), their plans, their
+        planned bases (``PlanLibrary.base_poses``; None for a file without them), and the spawn xy/yaw
+        with those rows replaced by their episodes' start poses. Without a library or at share 0 it
+        draws nothing (rows, plan and bases None), so such runs repeat cyclic-only ones."""
         share = self.cfg.plan.library_share
         if self.plan_library is None or share <= 0.0:
-            return None, None, xy, yaw
+            return None, None, None, xy, yaw
         rows = torch.rand(m, device=self.device, generator=self.gen) < share
         hold_s = self.cfg.episode_length_s + self.cfg.plan.margin_s
         plan, lib_xy, lib_yaw, episodes = self.plan_library.sample(int(rows.sum()), self.gen, self.foot_height_m,
                                                                    hold_s, self.cfg.plan.library_settle_s)
-        if self.plan_library.has_base_poses:
-            self._library_bases = self.plan_library.base_poses(episodes, plan)
+        bases = self.plan_library.base_poses(episodes, plan) if self.plan_library.has_base_poses else None
         xy, yaw = xy.clone(), yaw.clone()
         xy[rows], yaw[rows] = lib_xy, lib_yaw
-        return rows, plan, xy, yaw
+        return rows, plan, bases, xy, yaw
 
     def _store_plan_bases(self, rows: torch.Tensor, bases) -> None:
         p = self.plan.num_phases

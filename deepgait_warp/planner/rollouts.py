@@ -30,6 +30,8 @@ from deepgait_warp.frames import wrap_angle
 from deepgait_warp.transition_status import FEASIBLE
 
 DEFAULT_MIN_PHASES = 5
+# The PhaseBatch fields recorded per phase slot (axis 1 of each array ``rollout_phases`` returns).
+PHASE_FIELDS = ("feet", "contacts", "t_elapsed", "t_switch", "position", "euler")
 
 
 @torch.no_grad()
@@ -46,7 +48,7 @@ def rollout_phases(policy, cfg: PlannerEnvConfig, env=None) -> dict[str, torch.T
     first = env.phase.clone()
     # One slot per phase; slot 0 is the initial phase, later slots are filled as proposals are accepted.
     buf = {name: getattr(first, name).unsqueeze(1).repeat(1, p, *([1] * (getattr(first, name).dim() - 1)))
-           for name in ("feet", "contacts", "t_elapsed", "t_switch", "position", "euler")}
+           for name in PHASE_FIELDS}
     count = torch.ones(e, dtype=torch.long, device=env.device)
     active = torch.ones(e, dtype=torch.bool, device=env.device)
     reached = torch.zeros(e, dtype=torch.bool, device=env.device)
@@ -106,17 +108,13 @@ def rollout_sections(policy, cfg: PlannerEnvConfig, section_choice: str) -> dict
                                   episode=dataclasses.replace(ep, max_phases=budget))
         runs.append(rollout_phases(policy, sub, PlannerEnv(sub, view=view, section=section)))
     p = max(r["feet"].shape[1] for r in runs)
-    out = {}
-    for name in runs[0]:
-        parts = []
-        for r in runs:
-            x = r[name]
-            if x.dim() >= 2 and x.shape[1] < p and name not in ("start_pose",):
-                pad = x[:, -1:].expand(x.shape[0], p - x.shape[1], *x.shape[2:])
-                x = torch.cat([x, pad], 1)
-            parts.append(x)
-        out[name] = torch.cat(parts, 0)
-    return out
+
+    def padded(name: str, x: torch.Tensor) -> torch.Tensor:   # shorter budgets repeat their last slot
+        if name not in PHASE_FIELDS or x.shape[1] == p:
+            return x
+        return torch.cat([x, x[:, -1:].expand(x.shape[0], p - x.shape[1], *x.shape[2:])], 1)
+
+    return {name: torch.cat([padded(name, r[name]) for r in runs], 0) for name in runs[0]}
 
 
 def export_plan_library(policy, cfg: PlannerEnvConfig, out_path: str | Path, policy_path: str | Path = "",
