@@ -87,3 +87,48 @@ def test_residual_policy_moves_the_model_based_targets_in_training_and_in_evalua
     expected = ModelBasedController().for_env(pure).joint_targets()
     pure.step(bound(pure.get_observations()))
     torch.testing.assert_close(pure_be.targets, expected, atol=1e-5, rtol=1e-5)
+
+
+def test_box_swing_clears_a_step_edge_before_it_lowers():
+    from deepgait_warp.controller.model_based import ModelBasedConfig, swing_curve
+
+    liftoff = torch.zeros(1, 4, 3)
+    landing = torch.tensor([0.2, 0.0, -0.12]).expand(1, 4, 3)          # a 0.12 m step down, 0.2 m ahead
+    s = torch.linspace(0.0, 1.0, 101).view(-1, 1).expand(-1, 4)
+    box = ModelBasedConfig(swing_profile="box", swing_horizontal_share=0.7, clearance_m=0.08, press_m=0.0)
+    path = swing_curve(liftoff.expand(101, 4, 3), landing.expand(101, 4, 3), s, box)[:, 0]
+    past_edge = path[:, 0] > 0.1                                         # beyond an edge halfway along the step
+    assert torch.allclose(path[70, :2], landing[0, 0, :2]) and abs(float(path[-1, 2]) + 0.12) < 1e-6
+    assert bool((path[:70, 2] >= -1e-6).all())                          # never below the upper tread while moving
+    assert float(path[past_edge, 2][:5].min()) >= 0.06                  # crosses the edge near its apex
+    bump = swing_curve(liftoff.expand(101, 4, 3), landing.expand(101, 4, 3), s, ModelBasedConfig(press_m=0.0))[:, 0]
+    assert float(bump[90, 2]) < float(path[70, 2]) and float(bump[90, 0]) < 0.2   # the bump lowers while it moves
+
+
+def test_a_swing_foot_that_lands_early_is_held_where_it_touched():
+    from test_controller_env import FEET_B, FakePhysics
+
+    from deepgait_warp.controller.model_based import ModelBasedConfig
+
+    def lf_targets(share: float) -> list[torch.Tensor]:
+        be = FakePhysics(1)
+        env = ControllerEnv(ControllerEnvConfig(num_envs=1, episode_length_s=5.0), physics=be, seed=0)
+        stance = (be.base_pos[:, None] + FEET_B).clone()
+        footholds = stance.unsqueeze(1).repeat(1, 3, 1, 1)
+        footholds[0, 1:, 0, 0] += 0.2                                    # LF steps 0.2 m forward in phase 1
+        contacts = torch.ones(1, 3, 4, dtype=torch.bool)
+        contacts[0, 1, 0] = False
+        env.plan = PhasePlan.build(footholds, contacts, torch.tensor([[0.2, 1.0, 1.0]]))
+        env.restart_plan_clock(torch.arange(1))
+        ctl = ModelBasedController(ModelBasedConfig(early_touchdown_from_swing_share=share)).for_env(env)
+        out = []
+        for k in range(150):
+            be.contacts[0, 0] = not (20 <= k < 90)                       # LF leaves the ground, touches at 0.9 s
+            env.step(ctl(None))
+            out.append(be.targets[0, :3].clone())
+        return out
+
+    held, driven = lf_targets(0.5), lf_targets(1.0)
+    assert torch.equal(held[91], held[110]) and not torch.allclose(driven[91], driven[110])   # held until 1.2 s
+    assert torch.allclose(held[80], driven[80])                        # identical until the early touchdown
+    assert not torch.equal(held[135], held[110])                       # stance from 1.2 s: the hold has ended

@@ -15,9 +15,13 @@ both a baseline for the learned Gait Controller and a controller of its own
   the leg joints move the base; a leg that has just become a stance leg is blended from the
   measured into the desired frame over ``stance_blend_s``, so that its target does not jump;
 - **swing feet** follow a lift-apex-touchdown curve from where they lifted off to their
-  target foothold over the swing's planned interval (smoothstep horizontally, ``swing_bump``
-  of ``clearance_m`` plus half the height difference vertically), expressed in the *measured*
-  base frame, so that the foot follows its curve in the world whatever the base does;
+  target foothold over the swing's planned interval (``swing_curve``: smoothstep horizontally,
+  done by ``swing_horizontal_share`` of the swing so that the foot clears a step's edge before it
+  lowers, ``swing_bump`` of ``clearance_m`` plus half the height difference vertically),
+  expressed in the *measured* base frame, so that the foot follows its curve in the world
+  whatever the base does; a foot that touches the ground late in its swing (from
+  ``early_touchdown_from_swing_share`` on) is held where it touched until its stance begins,
+  rather than driven on through what it landed on;
 - joint targets from the batched inverse kinematics (``robot/kinematics.py``), returned as the
   environment's actions ``(q* - q_default) / action_scale``.
 
@@ -53,6 +57,17 @@ class ModelBasedConfig:
     attitude_correction: float = field(default=0.5, metadata=bounds(0.0, 1.0))
     # A new stance leg moves from the measured to the desired base frame over this time.
     stance_blend_s: float = field(default=0.2, metadata=bounds(0.0, 2.0))
+    # A swing foot that touches the ground from this share of its swing on is held where it touched
+    # (pressed by press_m) until its stance begins, instead of being driven on towards the planned
+    # foothold through whatever it landed on (a step's edge); 1 turns it off.
+    early_touchdown_from_swing_share: float = field(default=1.0, metadata=bounds(0.0, 1.0))
+    # The swing foot reaches its target's xy by this share of the swing and then only descends, so
+    # that it clears a step's edge before it lowers onto the tread below (1: over the whole swing).
+    swing_horizontal_share: float = field(default=1.0, metadata=bounds(0.3, 1.0))
+    # Vertical profile of a swing (swing_curve): "bump" (apex early, soft landing) or "box" (up to
+    # clearance_m above the higher end in the first 1 - swing_horizontal_share of the swing, level
+    # while the foot moves, straight down to the foothold after swing_horizontal_share).
+    swing_profile: str = field(default="bump", metadata=bounds(choices=("bump", "box")))
 
 
 def smoothstep(s: torch.Tensor) -> torch.Tensor:
@@ -65,6 +80,25 @@ def swing_bump(s: torch.Tensor) -> torch.Tensor:
     6.75 at lift-off), its apex at s = 1/3 and a soft landing (zero slope at touchdown)."""
     s = s.clamp(0.0, 1.0)
     return 6.75 * s * (1.0 - s) * (1.0 - s)
+
+
+def swing_curve(liftoff: torch.Tensor, landing: torch.Tensor, s: torch.Tensor, cfg: ModelBasedConfig) -> torch.Tensor:
+    """World points (N, 4, 3) of swing curves from ``liftoff`` to ``landing`` (N, 4, 3) at swing
+    progress ``s`` (N, 4) in [0, 1]: xy along a smoothstep that ends at ``swing_horizontal_share``
+    of the swing; z by ``swing_profile``: "bump", from the lift-off to the landing height along a
+    smoothstep over the whole swing plus ``swing_bump`` of ``clearance_m`` and half the height
+    difference; "box", up, across and down (``ModelBasedConfig``); both sinking by ``press_m`` from
+    ``press_from_swing_share`` on."""
+    share = cfg.swing_horizontal_share
+    xy = liftoff[..., :2] + (landing - liftoff)[..., :2] * smoothstep(s / share).unsqueeze(-1)
+    z0, z1 = liftoff[..., 2], landing[..., 2]
+    sink = smoothstep((s - cfg.press_from_swing_share) / (1.0 - cfg.press_from_swing_share))
+    if cfg.swing_profile == "box" and share < 1.0:
+        top = torch.maximum(z0, z1) + cfg.clearance_m
+        z = top - (top - z0) * (1.0 - smoothstep(s / (1.0 - share))) - (top - z1) * smoothstep((s - share) / (1.0 - share))
+    else:
+        z = z0 + (z1 - z0) * smoothstep(s) + (cfg.clearance_m + 0.5 * (z1 - z0).abs()) * swing_bump(s)
+    return torch.cat([xy, (z - cfg.press_m * sink).unsqueeze(-1)], -1)
 
 
 def _in_frame(points_w: torch.Tensor, rot: torch.Tensor, origin: torch.Tensor) -> torch.Tensor:
@@ -110,6 +144,8 @@ class ModelBasedController:
         bound.liftoff = torch.zeros(n, 4, 3, device=env.device)
         bound.lifted_from_anchor = torch.zeros(n, 4, dtype=torch.bool, device=env.device)
         bound.closed_before = torch.ones(n, 4, dtype=torch.bool, device=env.device)
+        bound.landed_early = torch.zeros(n, 4, dtype=torch.bool, device=env.device)
+        bound.early_point = torch.zeros(n, 4, 3, device=env.device)
         bound.base_height_m = float(-env._stance_feet_b[:, 2].mean())
         shank = env.cfg.reset.shank_length_m
         bound.shank_length_m = shank if shank else None
@@ -133,11 +169,7 @@ class ModelBasedController:
         # Swing feet: the curve in the world, expressed in the measured base frame.
         landing = plan.targets[rows, idx]                                                # (N, 4, 3)
         s = ((t.unsqueeze(1) - swing_t0) / (swing_t1 - swing_t0).clamp(min=1e-3)).clamp(0.0, 1.0)
-        h = smoothstep(s)
-        curve = liftoff + (landing - liftoff) * h.unsqueeze(-1)
-        dz = (landing[..., 2] - liftoff[..., 2]).abs()
-        sink = smoothstep((s - cfg.press_from_swing_share) / (1.0 - cfg.press_from_swing_share))
-        curve[..., 2] = curve[..., 2] + (cfg.clearance_m + 0.5 * dz) * swing_bump(s) - cfg.press_m * sink
+        curve = self._hold_early_touchdowns(swing_curve(liftoff, landing, s, cfg), closed, s)
         base, rot = state.base_pos_w, state.base_rot_w
         swing_b = _in_frame(curve, rot, base)
 
@@ -174,6 +206,20 @@ class ModelBasedController:
         swing_t1 = torch.where(next_closed < p, at(start, next_closed.clamp(max=p - 1)), end[:, -1:].expand(n, 4))
         stance_t0 = torch.where(last_open >= 0, at(end, last_open.clamp(min=0)), torch.full_like(swing_t0, -1e6))
         return swing_t0, swing_t1, stance_t0, last_closed
+
+    def _hold_early_touchdowns(self, curve: torch.Tensor, closed: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+        """Swing curves (N, 4, 3) with every foot that touched down early (module doc, config) held
+        at its touchdown point; a foot's hold ends when its stance begins or the env restarts."""
+        cfg, env = self.cfg, self.env
+        fresh = (env.time_s <= 0.0).unsqueeze(1)
+        self.landed_early &= ~closed & ~fresh
+        if cfg.early_touchdown_from_swing_share >= 1.0:
+            return curve
+        touch = ~closed & ~self.landed_early & env.state.contacts.bool() & (s >= cfg.early_touchdown_from_swing_share)
+        point = env.state.feet_w - torch.tensor([0.0, 0.0, cfg.press_m], device=env.device)
+        self.early_point = torch.where(touch.unsqueeze(-1), point, self.early_point)
+        self.landed_early |= touch
+        return torch.where(self.landed_early.unsqueeze(-1), self.early_point, curve)
 
     def _update_anchors(self, plan, rows, idx, closed, last_closed) -> torch.Tensor:
         """Stance anchors: where the foot touched down during this stance (else the planned

@@ -16,7 +16,9 @@ from one planned pose to the next; after the last planned one it holds it. Its x
 next): the planner keeps its base only a few centimetres inside a three-foot support triangle,
 less than the base tracking error, and robots that followed its base alone tipped over the
 triangle's edge during hind-leg swings. Swing and stance feet, the IK and the PD are those of
-``controller.model_based``.
+``controller.model_based``; a swing reaches its foothold's xy by 80 % of its time and then only
+descends (``swing_horizontal_share`` 0.8), so that a foot stepping down clears the step's edge
+instead of catching it and pushing the robot over.
 """
 
 from __future__ import annotations
@@ -33,7 +35,8 @@ class PlannedBaseController(ModelBasedController):
 
     def __init__(self, cfg: ModelBasedConfig | None = None, support_weight: float = 0.3, lead_s: float = 0.15,
                  follow_planned_attitude: bool = False):
-        super().__init__(cfg or ModelBasedConfig(support_shift=1.0, press_from_swing_share=0.9))
+        super().__init__(cfg or ModelBasedConfig(support_shift=1.0, press_from_swing_share=0.9,
+                                                 swing_horizontal_share=0.8))
         self.support_weight = float(support_weight)
         self.lead_s = float(lead_s)
         self.follow_planned_attitude = bool(follow_planned_attitude)
