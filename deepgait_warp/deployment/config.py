@@ -30,3 +30,8 @@ class DeploymentConfig:
     max_rejections: int = field(default=3, metadata=bounds(1, 100))
     # Wall-clock limit of an episode, per phase of the budget (phases last at most 2 s by default).
     time_limit_per_phase_s: float = field(default=2.5, metadata=bounds(0.1, 10.0))
+    # The planner's landing footholds within a foot's reach of an edge move up to this far onto
+    # flat ground of the same level before the LP checks them (ActionConfig.foothold_edge_shift_m;
+    # the planner-only ESR beside it decodes the same way; docs/deployment.md, "Footholds off the
+    # edges"); 0: as the planner proposed them.
+    foothold_edge_shift_m: float = field(default=0.06, metadata=bounds(0.0, 0.2))

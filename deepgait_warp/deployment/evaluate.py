@@ -92,6 +92,9 @@ def run_row(planner, controller, planner_cfg, view, section, budget: int, seed: 
     from deepgait_warp.planner.evaluate import evaluate_policy
 
     cfg = dataclasses.replace(planner_cfg, episode=dataclasses.replace(planner_cfg.episode, max_phases=budget))
+    shift = (deploy_cfg or DeploymentConfig()).foothold_edge_shift_m
+    if shift > 0.0:
+        cfg = dataclasses.replace(cfg, action=dataclasses.replace(cfg.action, foothold_edge_shift_m=shift))
     penv = PlannerEnv(cfg, view=view, section=section)
     start, goal = penv.phase.clone(), penv.goal.clone()
     t0 = time.monotonic()

@@ -33,6 +33,7 @@ import torch
 
 from deepgait_warp.planner.config import ActionConfig
 from deepgait_warp.frames import base_to_world, rotate_xy_by_yaw, rpy_to_matrix, world_to_base, wrap_angle
+from deepgait_warp.planner.footholds import FOOTHOLD_FLAT_TOLERANCE_M, move_off_edges
 from deepgait_warp.planner.state import PhaseBatch
 from deepgait_warp.planner.support import base_point_at, ground_tilt, inside_support, reach_box, support_margin_m
 
@@ -126,6 +127,9 @@ def decode_actions(
 
     # Footholds of touching-down feet: last position + step (new yaw frame), z from the raster.
     target_xy = current.feet[..., :2] + rotate_xy_by_yaw(step, new_yaw)
+    if cfg.foothold_edge_shift_m > 0.0:
+        target_xy = move_off_edges(target_xy, landing, height_at, cfg.foothold_edge_radius_m,
+                                   FOOTHOLD_FLAT_TOLERANCE_M, cfg.foothold_edge_shift_m)
     target_z = height_at(target_xy.reshape(-1, 2)).view(n, 4)
     target = torch.cat([target_xy, target_z.unsqueeze(-1)], -1)
     feet = torch.where(landing.unsqueeze(-1), target, current.feet)

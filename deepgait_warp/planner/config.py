@@ -58,6 +58,10 @@ class ActionConfig:
     # (docs/deployment.md, "Support margin"). A policy whose metadata lacks the field decodes
     # without it (planner/evaluate.py: LEGACY_DECODING).
     three_foot_margin_m: float = field(default=0.06, metadata=bounds(0.0, 0.2))
+    # A landing foothold within ``foothold_edge_radius_m`` of an edge (its ring not flat to 1 cm)
+    # moves up to this far to the nearest flat point of the same level (planner/footholds.py); 0: off.
+    foothold_edge_shift_m: float = field(default=0.0, metadata=bounds(0.0, 0.2))
+    foothold_edge_radius_m: float = field(default=0.05, metadata=bounds(0.01, 0.2))
     # Base velocity at the phase instant, in the new base yaw frame.
     velocity_x_range_m_s: tuple[float, float] = field(default=(-0.4, 0.4), metadata=bounds(-3.0, 3.0))
     velocity_y_range_m_s: tuple[float, float] = field(default=(-0.25, 0.25), metadata=bounds(-3.0, 3.0))

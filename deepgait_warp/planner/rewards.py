@@ -6,16 +6,13 @@ terms by name (logged per iteration as ``/reward/<name>``).
 
 from __future__ import annotations
 
-import math
-
 import torch
 
 from deepgait_warp.planner.config import RewardConfig
+from deepgait_warp.planner.footholds import edge_spread
 from deepgait_warp.frames import wrap_angle
 from deepgait_warp.planner.state import PhaseBatch
 from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE, SOLVER_FAILED
-
-RING_POINTS = 8
 
 
 def foothold_terms(feet: torch.Tensor, landing: torch.Tensor, height_at, ref_ground_z: torch.Tensor,
@@ -26,12 +23,8 @@ def foothold_terms(feet: torch.Tensor, landing: torch.Tensor, height_at, ref_gro
     minus ``edge_tolerance_m`` (>= 0): large at step edges, on slopes and at gap rims.
     A foot is over a gap when its ground lies ``gap_depth_m`` below ``ref_ground_z`` (N,).
     """
-    n = feet.shape[0]
-    ang = torch.arange(RING_POINTS, dtype=feet.dtype, device=feet.device) * (2 * math.pi / RING_POINTS)
-    ring = torch.stack([ang.cos(), ang.sin()], -1) * cfg.ring_radius_m            # (8,2)
-    pts = feet[:, :, None, :2] + ring                                              # (N,4,8,2)
-    h = height_at(pts.reshape(-1, 2)).view(n, 4, RING_POINTS)
-    spread = ((h - feet[:, :, 2:3]).abs().amax(-1) - cfg.edge_tolerance_m).clamp_min(0.0)
+    spread = edge_spread(feet[..., :2], feet[..., 2], height_at, cfg.ring_radius_m)
+    spread = (spread - cfg.edge_tolerance_m).clamp_min(0.0)
     edge = (spread * landing).sum(1)
     gap = ((feet[:, :, 2] < ref_ground_z.unsqueeze(1) - gap_depth_m) & landing).sum(1).float()
     return edge, gap
