@@ -3,10 +3,11 @@
     python scripts/diagnose_falls.py --terrain random_stairs --section step_down --episodes 32 --seed 11
 
 Per fall it prints the time, the cause (tipped over / body contact), the attitude at the end (the
-direction it tipped in its heading frame), the non-foot bodies touching the terrain, the feet the
-plan had in swing and the feet measured in contact over the last 0.3 s, and each foot's height
-above its planned foothold; then a tally over the falls. Tuning seeds only: the held-out seed 7
-stays for the figures in docs/results.md.
+direction it tipped in its heading frame), the non-foot bodies touching the terrain over the last
+0.3 s (a body that touched only in the step that ended the episode is not seen: the env respawns
+the robot within that step), the feet the plan had in swing and the feet measured in contact,
+and each foot's height above its target; then a tally over the falls. Tuning seeds only: the
+held-out seed 7 stays for the figures in docs/results.md.
 """
 
 from __future__ import annotations
@@ -20,9 +21,11 @@ from deepgait_warp.deployment.evaluate import evaluate_deployment
 from deepgait_warp.frames import matrix_to_rpy
 from deepgait_warp.learning.shipped import resolve_policy
 from deepgait_warp.planner.policy import load_planner_policy
+from deepgait_warp.robot.anymal_b import LEG_NAMES
+from deepgait_warp.robot.model import NON_FOOT_GEOMS
 
-FEET = ("LF", "RF", "LH", "RH")
-BODIES = ["base"] + [f"{leg} {part}" for leg in FEET for part in ("hip", "thigh", "shank", "tube")]
+FEET = LEG_NAMES
+BODIES = NON_FOOT_GEOMS   # the order of Sim.body_contact
 WINDOW_S = 0.3
 
 
@@ -54,7 +57,7 @@ class FallRecorder:
             rpy = last["rpy"][i]
             swing = torch.stack([~w["target"][i] for w in before]).any(0)
             touched = torch.stack([w["contacts"][i] for w in before]).float().mean(0)
-            body_names = sorted({BODIES[j] for w in before for j in w["body"][i].nonzero().flatten().tolist()})
+            body_names = sorted({BODIES[j] for w in self.window for j in w["body"][i].nonzero().flatten().tolist()})
             height = (last["feet_z"][i] - last["target_z"][i]).tolist()
             self.falls.append({
                 "robot": i, "time_s": self.h.clock_s, "cause": "tipped" if int(self.h.fall_cause[i]) == 0 else "body",
@@ -92,8 +95,9 @@ def main() -> None:
         tally["swing " + (",".join(f["swing"]) or "-")] += 1
         for b in f["bodies"]:
             tally[f"body {b}"] += 1
-        direction = "forward" if f["pitch_deg"] > 20 else "backward" if f["pitch_deg"] < -20 else "sideways"
-        tally[f"tipped {direction}"] += 1
+        if f["cause"] == "tipped":
+            direction = "forward" if f["pitch_deg"] > 20 else "backward" if f["pitch_deg"] < -20 else "sideways"
+            tally[f"tipped {direction}"] += 1
     for key, count in sorted(tally.items()):
         print(f"  {key}: {count}")
 
