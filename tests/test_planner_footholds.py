@@ -81,8 +81,8 @@ def test_the_deployment_decodes_with_its_foothold_shift_and_the_planner_only_esr
         "outcome": torch.zeros(1, dtype=torch.long), "fall_cause": torch.full((1,), -1), "rejections": torch.zeros(1),
         "end_time_s": torch.zeros(1), "phases": torch.zeros(1), "steps": 0})
     try:
-        deployment.evaluate_deployment(None, "flat_world", None, 1, 7, deploy_cfg=DeploymentConfig(foothold_edge_shift_m=0.04),
-                                       recorders=[look])
+        deployment.evaluate_deployment(None, "flat_world", None, 1, 7, recorders=[look],
+                                       deploy_cfg=DeploymentConfig(foothold_edge_shift_m=0.04))
     except Stop:
         pass
     assert seen == {"hierarchy": 0.04, "planner_only": 0.04}

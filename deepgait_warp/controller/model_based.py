@@ -19,9 +19,9 @@ both a baseline for the learned Gait Controller and a controller of its own
   done by ``swing_horizontal_share`` of the swing so that the foot clears a step's edge before it
   lowers, ``swing_bump`` of ``clearance_m`` plus half the height difference vertically),
   expressed in the *measured* base frame, so that the foot follows its curve in the world
-  whatever the base does; a foot that touches the ground late in its swing (from
-  ``early_touchdown_from_swing_share`` on) is held where it touched until its stance begins,
-  rather than driven on through what it landed on;
+  whatever the base does (with ``early_touchdown_from_swing_share`` < 1, a foot that touches
+  the ground late in its swing is held where it touched until its stance begins, rather than
+  driven on through what it landed on; off by default);
 - joint targets from the batched inverse kinematics (``robot/kinematics.py``), returned as the
   environment's actions ``(q* - q_default) / action_scale``.
 
@@ -95,7 +95,9 @@ def swing_curve(liftoff: torch.Tensor, landing: torch.Tensor, s: torch.Tensor, c
     sink = smoothstep((s - cfg.press_from_swing_share) / (1.0 - cfg.press_from_swing_share))
     if cfg.swing_profile == "box" and share < 1.0:
         top = torch.maximum(z0, z1) + cfg.clearance_m
-        z = top - (top - z0) * (1.0 - smoothstep(s / (1.0 - share))) - (top - z1) * smoothstep((s - share) / (1.0 - share))
+        rise = 1.0 - smoothstep(s / (1.0 - share))
+        drop = smoothstep((s - share) / (1.0 - share))
+        z = top - (top - z0) * rise - (top - z1) * drop
     else:
         z = z0 + (z1 - z0) * smoothstep(s) + (cfg.clearance_m + 0.5 * (z1 - z0).abs()) * swing_bump(s)
     return torch.cat([xy, (z - cfg.press_m * sink).unsqueeze(-1)], -1)
