@@ -41,11 +41,11 @@ class FallRecorder:
 
     def capture(self) -> None:
         env, st = self.h.env, self.h.env.state
-        _, _, target_contacts, _ = env.plan.query(env.time_s)
+        phase, targets, target_contacts, _ = env.plan.query(env.time_s)
         self.window.append({"contacts": st.contacts.bool().clone(), "target": target_contacts.clone(),
                             "body": env.physics.sim.body_contact.clone(), "rpy": matrix_to_rpy(st.base_rot_w),
-                            "feet_z": st.feet_w[..., 2].clone(), "phase": env.plan.query(env.time_s)[0].clone(),
-                            "target_z": env.plan.query(env.time_s)[1][..., 2].clone()})
+                            "feet_z": st.feet_w[..., 2].clone(), "phase": phase.clone(),
+                            "target_z": targets[..., 2].clone()})
         ended = self.was_active & ~self.h.active
         for i in ended.nonzero().flatten().tolist():
             if int(self.h.fall_cause[i]) < 0:
