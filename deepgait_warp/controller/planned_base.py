@@ -4,10 +4,11 @@ the transition LP), so the desired base frame follows them instead of the contro
 support-point heuristic. In deployment the hierarchy tells it each phase as it writes it
 (``set_phase_base``); in training, plan files with base poses (``plan_library.py``) give whole
 plans at a reset (``set_plan_base``), so a residual policy (``action_base = "planned_base"``)
-learns on the base it is deployed on. Roll and pitch are corrected towards level by default;
-``follow_planned_attitude`` corrects them towards the planned ones instead (on stairs the planner
-tilts the base with the flight), which cost Random-Stairs' steps up 72 -> 31 % ESR in physics
-(docs/results.md, "Stairs in the LP").
+learns on the base it is deployed on. Roll and pitch are corrected towards the planned ones
+(``follow_planned_attitude``, the default: a planner whose attitude follows the ground pitches the
+base with a flight of stairs, and the LP checks the next phase from the attitude the robot
+measures, so a level base makes its reach boxes disagree with the plan's); off, towards level
+(docs/deployment.md, "Attitude on a flight").
 
 Between the reference instants of consecutive phases the desired base moves along a smoothstep
 from one planned pose to the next; after the last planned one it holds it. Its xy is then pulled
@@ -34,7 +35,7 @@ class PlannedBaseController(ModelBasedController):
     planned yet); the deployment fills them as it writes phases."""
 
     def __init__(self, cfg: ModelBasedConfig | None = None, support_weight: float = 0.3, lead_s: float = 0.15,
-                 follow_planned_attitude: bool = False):
+                 follow_planned_attitude: bool = True):
         super().__init__(cfg or ModelBasedConfig(support_shift=1.0, press_from_swing_share=0.9,
                                                  swing_horizontal_share=0.8))
         self.support_weight = float(support_weight)

@@ -24,8 +24,9 @@ class DeploymentConfig:
     retry_noise: float = field(default=0.3, metadata=bounds(0.0, 2.0))
     # A proposal the LP rejects from the measured phase is still taken when it is feasible from the
     # phase as planned and the measured base lies within this distance of the planned one: the
-    # robot is tracking that plan, a few centimetres behind it (0: measured phase only).
-    reference_tolerance_m: float = field(default=0.05, metadata=bounds(0.0, 0.5))
+    # robot is tracking that plan, a few centimetres off it (on a flight of stairs a median 4.5 cm
+    # ahead at a phase switch; docs/deployment.md, "Attitude on a flight"); 0: measured phase only.
+    reference_tolerance_m: float = field(default=0.10, metadata=bounds(0.0, 0.5))
     # This many rejections in a row (no candidate feasible) end the episode as infeasible.
     max_rejections: int = field(default=3, metadata=bounds(1, 100))
     # Wall-clock limit of an episode, per phase of the budget (phases last at most 2 s by default).
