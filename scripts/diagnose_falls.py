@@ -19,7 +19,7 @@ import torch
 
 from deepgait_warp.deployment.evaluate import evaluate_deployment
 from deepgait_warp.frames import matrix_to_rpy
-from deepgait_warp.learning.shipped import resolve_policy
+from deepgait_warp.deployment.config import deployed_planner_path
 from deepgait_warp.planner.policy import load_planner_policy
 from deepgait_warp.robot.anymal_b import LEG_NAMES
 from deepgait_warp.robot.model import NON_FOOT_GEOMS
@@ -78,7 +78,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--planner-policy")
     args = ap.parse_args()
-    planner = load_planner_policy(resolve_policy(args.planner_policy, "planner", args.terrain))
+    planner = load_planner_policy(deployed_planner_path(args.planner_policy, args.terrain))
     result = evaluate_deployment(planner, args.terrain, args.section, args.episodes, args.seed,
                                  recorders=[FallRecorder])
     row = result["rows"][0]

@@ -1,5 +1,7 @@
 """``deepgait demo``: bad input is refused before anything is written."""
 
+from pathlib import Path
+
 import pytest
 
 from deepgait_warp.cli import main
@@ -68,6 +70,8 @@ def test_demo_writes_its_files_and_sane_figures(tmp_path, capsys):
         assert r["episodes"] == 2 and h["seed"] == 7
         assert r["esr"] + r["fell_rate"] + r["infeasible_rate"] + r["time_out_rate"] == pytest.approx(1.0)
         assert 0.0 <= r["planner_only_esr"] <= 1.0
+    # Temple-Ascent is deployed with the Random-Stairs planner (deployment/config.py).
+    assert [Path(h["planner_policy"]).name for h in hierarchy] == ["planner_random_stairs.pt"] * 2
     gif = out / "hierarchy_temple_ascent_bridge.gif"
     assert gif.read_bytes()[:6] == b"GIF89a" and gif.with_suffix(".png").read_bytes()[:4] == b"\x89PNG"
 

@@ -122,6 +122,77 @@ def test_rejected_proposals_become_stances_and_end_the_episode_as_infeasible():
     assert int(h.env.tracking_summary()["falls"]) == 0
 
 
+def _stand_with_planned_pitch(controller, pitch_rad: float, seconds: float = 1.5) -> float:
+    """A robot standing on all four feet, its planned base pitched by ``pitch_rad`` for every phase:
+    the measured pitch after ``seconds``."""
+    from deepgait_warp.frames import matrix_to_rpy
+
+    h = _hierarchy(n=1, controller=controller)
+    env, act = h.env, h.act
+    rows = torch.tensor([0])
+    euler = matrix_to_rpy(env.state.base_rot_w).clone()
+    euler[:, 1] = pitch_rad
+    base = env.state.base_pos_w.clone()
+    for slot, t_s in ((0, 0.0), (1, 1e3)):
+        act.set_phase_base(rows, torch.tensor([slot]), base, euler, torch.tensor([t_s]))
+    obs = env.get_observations()
+    with torch.no_grad():
+        for _ in range(int(seconds / env.dt)):
+            obs, _, _, _ = env.step(act(obs))
+    return float(matrix_to_rpy(env.state.base_rot_w)[0, 1])
+
+
+def test_the_planned_base_controller_pitches_the_base_as_planned():
+    """On a flight the planner pitches its base with the ground; the controller follows (default),
+    and level only when told to."""
+    from deepgait_warp.controller.planned_base import PlannedBaseController
+
+    planned = 0.15
+    followed = _stand_with_planned_pitch(PlannedBaseController(), planned)
+    level = _stand_with_planned_pitch(PlannedBaseController(follow_planned_attitude=False), planned)
+    assert followed == pytest.approx(planned, abs=0.05)
+    assert abs(level) < 0.03
+
+
+def test_a_proposal_rejected_from_the_measured_phase_is_checked_on_the_plan_near_it():
+    """Rejected from the measured phase, feasible from the planned one: taken when the measured base
+    lies within reference_tolerance_m of the planned one, and counted; farther off, still rejected."""
+    import dataclasses
+
+    from deepgait_warp.transition_status import FEASIBLE
+
+    def from_plan_only(prev, nxt):   # feasible only from a base exactly where the plan put it
+        near = torch.cdist(prev.position.double(), planned.position.double()).min(dim=1).values < 1e-6
+        return torch.where(near, FEASIBLE, LP_INFEASIBLE)
+
+    h = _hierarchy(n=3, transition=from_plan_only)
+    planned = h.planned.clone()
+    tol = h.cfg.reference_tolerance_m
+    offset = torch.tensor([0.5 * tol, 0.9 * tol, 1.5 * tol])
+    measured = dataclasses.replace(planned.clone(), position=planned.position + torch.stack(
+        [offset, torch.zeros(3), torch.zeros(3)], 1).to(planned.position))
+    rows = torch.arange(3)
+    accepted = h.transition(measured, planned) == FEASIBLE
+    assert not bool(accepted.any())
+    accepted = h._check_on_reference(planned, measured, planned, accepted, rows)
+    assert accepted.tolist() == [True, True, False]
+    assert h.reference_accepts.tolist() == [1, 1, 0]
+
+
+def test_each_terrain_is_deployed_with_its_planner_and_temple_ascent_with_the_random_stairs_one(tmp_path):
+    from deepgait_warp.deployment.config import deployed_planner_path
+    from deepgait_warp.errors import UserInputError
+
+    assert deployed_planner_path(None, "flat_world").name == "planner_flat_world.pt"
+    assert deployed_planner_path(None, "random_stairs").name == "planner_random_stairs.pt"
+    assert deployed_planner_path(None, "temple_ascent").name == "planner_random_stairs.pt"
+    given = tmp_path / "mine.pt"
+    given.write_bytes(b"")
+    assert deployed_planner_path(str(given), "temple_ascent") == given
+    with pytest.raises(UserInputError, match="--planner-policy: 'missing.pt' does not exist"):
+        deployed_planner_path("missing.pt", "temple_ascent")
+
+
 def test_the_planner_walks_the_robots_on_their_measured_state():
     h = _hierarchy(n=4, max_phases=12)
     start_dist = (h.env.state.base_pos_w[:, :2] - h.goal[:, :2]).norm(dim=1)
@@ -252,3 +323,14 @@ def test_run_table_writes_table_iii_for_a_terrain(tmp_path, capsys):
                      ("shank +10 %", "policy", "planned_base")}
     assert json.loads((out / "table.json").read_text())["rows"] == table["rows"]
     assert (out / "table.md").read_text().count("| flat_world | flat |") == 1
+
+
+@pytest.mark.slow
+def test_the_deployed_hierarchy_crosses_temple_ascents_bridge(capsys):
+    """A regression guard in physics: held-out seed 7, the planner deployed on Temple-Ascent over the
+    planned-base controller (32 episodes: 96.9 %, docs/results.md); 8 here, at least 5 must cross."""
+    assert main(["run", "--terrain", "temple_ascent", "--section", "bridge", "--episodes", "8", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    row = result["rows"][0]
+    assert Path(result["planner_policy"]).name == "planner_random_stairs.pt"
+    assert row["esr"] >= 5 / 8, row

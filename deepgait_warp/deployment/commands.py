@@ -37,7 +37,8 @@ def register(subparsers) -> None:
                    help=f"evaluation seed: starts, goals, spawn (default {DEPLOY_EVAL_SEED}, held out)")
     p.add_argument("--planner", default="policy",
                    help=f"comma-separated planners ({', '.join(PLANNERS)}; default policy)")
-    p.add_argument("--planner-policy", help="planner .pt (default: the shipped one for --terrain)")
+    p.add_argument("--planner-policy", help="planner .pt (default: the shipped one deployed on --terrain: its own, "
+                                            "on temple_ascent the random_stairs one)")
     p.add_argument("--controller", default="planned_base",
                    help=f"comma-separated controllers ({', '.join(CONTROLLERS)}; default planned_base)")
     p.add_argument("--controller-policy", help="controller .pt for --controller policy")
@@ -139,7 +140,7 @@ def cmd_table(args) -> int:
 def cmd_run(args) -> int:
     from deepgait_warp.deployment.evaluate import CONTROLLERS, PLANNERS, evaluate_deployment, format_table
     from deepgait_warp.io_utils import atomic_write_text
-    from deepgait_warp.learning.shipped import resolve_policy
+    from deepgait_warp.deployment.config import deployed_planner_path
     from deepgait_warp.planner.policy import load_planner_policy
 
     if args.table:
@@ -170,7 +171,7 @@ def cmd_run(args) -> int:
 
         recorders.append(lambda h: TrajectoryRecorder(h))
     with quiet_stdout(args.json):
-        planner_path = resolve_policy(args.planner_policy, "planner", args.terrain)
+        planner_path = deployed_planner_path(args.planner_policy, args.terrain)
         planner = load_planner_policy(planner_path)
         controller_policy = _controller_policy(args.controller_policy)
         section = args.section if args.section else args.sections

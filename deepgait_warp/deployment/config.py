@@ -6,6 +6,20 @@ from dataclasses import dataclass, field
 
 from deepgait_warp.config import bounds
 
+# The shipped planner each terrain is deployed with where it is not the one trained on that terrain
+# (``deepgait run``, ``--table``, the demo; ``--planner-policy`` overrides): on Temple-Ascent the
+# Random-Stairs planner, whose wider stance and 6 cm support margin the planned-base controller
+# carries up the flights and over the bridge, where the Temple-Ascent planner's robots fall
+# (docs/results.md, "The planner's attitude on a flight"). Neither crosses the gaps or the stones.
+DEPLOYED_PLANNER_OF = {"temple_ascent": "random_stairs"}
+
+
+def deployed_planner_path(policy: str | None, terrain: str):
+    """The ``--planner-policy`` file if given, else the shipped planner deployed on ``terrain``."""
+    from deepgait_warp.learning.shipped import resolve_policy
+
+    return resolve_policy(policy, "planner", DEPLOYED_PLANNER_OF.get(terrain, terrain), "--planner-policy")
+
 
 @dataclass
 class DeploymentConfig:

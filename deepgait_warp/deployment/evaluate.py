@@ -22,6 +22,7 @@ import dataclasses
 import math
 import sys
 import time
+from pathlib import Path
 
 from deepgait_warp.config import to_dict
 from deepgait_warp.controller.config import ControllerEnvConfig
@@ -193,7 +194,8 @@ def format_table(result: dict) -> str:
     lines = [f"GP -> GC -> PD on {result['terrain']} (terrain seed {result['terrain_seed']}), evaluation seed "
              f"{result['seed']} ({held}), torque limit {result['joint_torque_limit_nm']:g} N m"
              + (f", base mass {result['base_mass_kg']:g} kg" if result.get("base_mass_kg") else "")
-             + (f", shank {result['shank_length_m']:.3f} m" if result.get("shank_length_m") else ""),
+             + (f", shank {result['shank_length_m']:.3f} m" if result.get("shank_length_m") else "")
+             + (f"; planner {Path(result['planner_policy']).name}" if result.get("planner_policy") else ""),
              "",
              "| section | planner | controller | episodes | physics ESR % | planner-only ESR % | gap (points) "
              "| fell % (tipped over / body contact) | infeasible % | time-out % | LP rejections / ep "

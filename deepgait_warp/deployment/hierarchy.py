@@ -269,6 +269,23 @@ class Hierarchy:
         accepted[bad[found]] = True
         return accepted
 
+    def _fallback(self, now: PhaseBatch) -> PhaseBatch:
+        """What replaces a rejected proposal: an all-feet stance of ``fallback_stance_s`` on the
+        measured feet, at rest, the base moving to the planner's neutral base of that stance (balanced,
+        inside every foot's reach), same heading, tilted as the planner's decoding tilts a base (level,
+        or with the ground)."""
+        cfg, pcfg = self.cfg, self.planner_cfg
+        half = torch.full_like(now.t_elapsed, 0.5 * cfg.fallback_stance_s)
+        four = torch.ones_like(now.contacts)
+        euler = torch.zeros_like(now.euler)
+        euler[:, 2] = now.yaw
+        if pcfg.action.attitude_reference == "ground":
+            euler[:, 0], euler[:, 1] = ground_tilt(now.feet, now.yaw, self.view.height_at)
+        neutral_xy, neutral_z = neutral_base(now.feet, four, rpy_to_matrix(euler))
+        return PhaseBatch(euler=euler, position=torch.cat([neutral_xy, neutral_z.unsqueeze(1)], 1),
+                          velocity=torch.zeros_like(now.velocity), feet=now.feet, contacts=four,
+                          t_elapsed=half, t_switch=half)
+
     def _replan(self, rows: torch.Tensor) -> None:
         """Robots ``rows`` have just entered their newest plan phase k: plan phase k+1 (module doc)."""
         env, cfg, pcfg = self.env, self.cfg, self.planner_cfg
@@ -292,21 +309,10 @@ class Hierarchy:
         if cfg.retry_candidates > 0 and not bool(accepted.all()):
             accepted = self._retry(now, timed, actions.to(self.device).float(), proposal, accepted, rows)
 
-        # Rejected: an all-feet stance on the measured feet, at rest, the base moving to the planner's
-        # neutral base of that stance (balanced, inside every foot's reach), same heading, tilted as
-        # the planner's decoding tilts a base (level, or with the ground).
-        half = torch.full_like(now.t_elapsed, 0.5 * cfg.fallback_stance_s)
-        four = torch.ones_like(now.contacts)
-        euler = torch.zeros_like(now.euler)
-        euler[:, 2] = now.yaw
-        if pcfg.action.attitude_reference == "ground":
-            euler[:, 0], euler[:, 1] = ground_tilt(now.feet, now.yaw, self.view.height_at)
-        neutral_xy, neutral_z = neutral_base(now.feet, four, rpy_to_matrix(euler))
-        fallback = PhaseBatch(euler=euler, position=torch.cat([neutral_xy, neutral_z.unsqueeze(1)], 1),
-                              velocity=torch.zeros_like(now.velocity), feet=now.feet, contacts=four,
-                              t_elapsed=half, t_switch=half)
-        nxt = fallback.clone()
-        nxt.assign(accepted, proposal)
+        nxt = proposal.clone()
+        rejected = (~accepted).nonzero().squeeze(1)
+        if rejected.numel() > 0:
+            nxt.set_rows(rejected, self._fallback(now.select(rejected)))
         self.planned.set_rows(rows, nxt)
         feet = nxt.feet.float().clone()
         feet[..., 2] += self.foot_radius_m

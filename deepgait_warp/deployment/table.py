@@ -34,12 +34,12 @@ def run_table(terrains, episodes: int, seed: int, torque_limit_nm: float, contro
     tagged with its terrain and robot variant. ``controller_config(payload_kg, torque_limit_nm,
     shank_scale)`` builds the controller env config of a variant."""
     from deepgait_warp.deployment.evaluate import evaluate_deployment
-    from deepgait_warp.learning.shipped import resolve_policy
+    from deepgait_warp.deployment.config import deployed_planner_path
     from deepgait_warp.planner.policy import load_planner_policy
 
     rows, policies = [], {}
     for terrain in terrains:
-        path = resolve_policy(None, "planner", terrain)
+        path = deployed_planner_path(None, terrain)
         policy = load_planner_policy(path)
         policies[terrain] = str(path)
         for variant in VARIANTS:
