@@ -22,6 +22,7 @@ import torch
 
 from deepgait_warp.deployment.config import deployed_planner_path
 from deepgait_warp.deployment.evaluate import evaluate_deployment
+from deepgait_warp.errors import UserInputError
 from deepgait_warp.deployment.hierarchy import Hierarchy
 from deepgait_warp.frames import rotate_xy_by_yaw
 from deepgait_warp.planner.policy import load_planner_policy
@@ -79,11 +80,13 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--planner-policy")
     args = ap.parse_args()
-    planner = load_planner_policy(deployed_planner_path(args.planner_policy, args.terrain))
     log: list[dict] = []
     original = log_rejections(log)
     try:
+        planner = load_planner_policy(deployed_planner_path(args.planner_policy, args.terrain))
         row = evaluate_deployment(planner, args.terrain, args.section, args.episodes, args.seed)["rows"][0]
+    except UserInputError as exc:
+        ap.exit(2, f"{ap.prog}: error: {exc}\n")
     finally:
         Hierarchy._check_on_reference = original
     print(f"{args.terrain} {args.section} seed {args.seed}: ESR {100 * row['esr']:.1f} %, fell "

@@ -18,6 +18,7 @@ import collections
 import torch
 
 from deepgait_warp.deployment.evaluate import evaluate_deployment
+from deepgait_warp.errors import UserInputError
 from deepgait_warp.frames import matrix_to_rpy
 from deepgait_warp.deployment.config import deployed_planner_path
 from deepgait_warp.planner.policy import load_planner_policy
@@ -78,9 +79,12 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--planner-policy")
     args = ap.parse_args()
-    planner = load_planner_policy(deployed_planner_path(args.planner_policy, args.terrain))
-    result = evaluate_deployment(planner, args.terrain, args.section, args.episodes, args.seed,
-                                 recorders=[FallRecorder])
+    try:
+        planner = load_planner_policy(deployed_planner_path(args.planner_policy, args.terrain))
+        result = evaluate_deployment(planner, args.terrain, args.section, args.episodes, args.seed,
+                                     recorders=[FallRecorder])
+    except UserInputError as exc:
+        ap.exit(2, f"{ap.prog}: error: {exc}\n")
     row = result["rows"][0]
     falls = result["recorders"][0].falls
     print(f"{args.terrain} {args.section} seed {args.seed}: ESR {100 * row['esr']:.1f} %, {len(falls)} falls")
