@@ -155,10 +155,11 @@ def test_runs_on_the_simulation_core():
     st = env.state
     assert (st.feet_w[..., 2] > 0.031).all()                 # spawned with the feet above the ground
     total = torch.zeros(4)
-    for _ in range(60):
+    for _ in range(120):
         _, rew, done, extras = env.step(torch.zeros(4, 12))
         total += rew
     assert torch.isfinite(total).all()
-    # Holding the default stance does not fall over on flat ground; the feet end up grounded.
+    # Holding the default stance does not fall over on flat ground; the feet end up grounded (a robot
+    # dropped from its spawn height may rock on two feet for the first 0.6 s: friction holds its feet).
     assert env.metrics["falls"] == 0
     assert env.state.contacts.float().mean() > 0.9

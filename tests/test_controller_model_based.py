@@ -1,5 +1,6 @@
 """The model-based controller (controller/model_based.py) and the same-plans evaluation protocol."""
 
+import pytest
 import torch
 
 from deepgait_warp.controller.config import ControllerEnvConfig, plan_presets
@@ -46,12 +47,26 @@ def test_every_controller_meets_the_same_plans_and_starts():
     assert zero["planned_touchdowns"] == model_based["planned_touchdowns"]
 
 
-def test_model_based_controller_places_slow_crawl_footholds_at_the_real_torque_limit():
+@pytest.mark.parametrize("friction_cone", ["pyramidal", "elliptic"])
+def test_model_based_controller_places_slow_crawl_footholds_at_the_real_torque_limit(friction_cone):
+    """Under MuJoCo's soft pyramidal friction it lands nearly every foothold without a fall; with
+    the default hard elliptic friction its stance legs fight the base without feet sliding to give,
+    robots bounce and some fall (docs/controller.md, "Friction cones"), but where it lands, it lands
+    on the foothold."""
+    import dataclasses
+
+    from deepgait_warp.robot.model import IMPRATIO_OF_CONE
+
     cfg = ControllerEnvConfig(num_envs=12, plan=plan_presets()["slow_crawl"])
+    cfg = dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, friction_cone=friction_cone,
+                                                           impratio=IMPRATIO_OF_CONE[friction_cone]))
     assert cfg.joint_torque_limit_nm == 40.0
     out = evaluate(ModelBasedController(), cfg, 12, seed=21)
     assert out["planned_touchdowns"] >= 80
-    assert out["footholds_within_5cm"] >= 0.9 and out["falls"] == 0
+    if friction_cone == "pyramidal":
+        assert out["footholds_within_5cm"] >= 0.9 and out["falls"] == 0
+    else:
+        assert out["footholds_within_5cm"] >= 0.6
     assert out["touchdown_error_median_m"] <= 0.02 and out["swing_clearance_m"] >= 0.03
     assert out["joint_torque_peak_nm"] <= 40.0 + 1e-3
     zero = evaluate(None, cfg, 12, seed=21)

@@ -239,6 +239,7 @@ def test_planner_and_controller_meet_only_in_deployment():
     (["--table", "--planner", "heightmap_crawl", "--record", "x.gif"], "--table: --planner, --record cannot be"),
     (["--table", "--terrain", "moon"], "--terrain: 'moon' is not a terrain"),
     (["--table", "--section", "flat"], "--section: not allowed with argument --table"),
+    (["--table", "--friction-cone", "pyramidal"], "--table: --friction-cone cannot be combined with it"),
 ])
 def test_run_rejects_bad_input_in_one_line(argv, message, capsys):
     assert main(["run", *argv]) == 2
@@ -264,7 +265,18 @@ def test_run_writes_its_table_and_result(tmp_path, capsys):
     assert row["esr"] + row["fell_rate"] + row["infeasible_rate"] + row["time_out_rate"] == pytest.approx(1.0)
     assert row["fell_tipped_over_rate"] + row["fell_body_contact_rate"] == pytest.approx(row["fell_rate"])
     assert json.loads((out / "result.json").read_text())["rows"] == result["rows"]
-    assert "| all episodes | policy | planned_base | 2 |" in (out / "table.md").read_text()
+    table = (out / "table.md").read_text()
+    assert "| all episodes | policy | planned_base | 2 |" in table
+    assert (result["friction_cone"], result["impratio"]) == ("elliptic", 100.0)
+    assert "elliptic friction cones (impratio 100)" in table
+
+
+def test_run_takes_the_contact_model_it_is_given():
+    from deepgait_warp.deployment.commands import _controller_config
+
+    assert (_controller_config(0.0, 40.0).sim.friction_cone, _controller_config(0.0, 40.0).sim.impratio) == ("elliptic", 100.0)
+    soft = _controller_config(0.0, 40.0, friction_cone="pyramidal").sim
+    assert (soft.friction_cone, soft.impratio) == ("pyramidal", 1.0)
 
 
 def test_run_records_a_gif_and_a_trajectory_file(tmp_path, capsys):

@@ -107,3 +107,24 @@ def test_an_interrupted_recording_leaves_no_file(tmp_path, monkeypatch, name):
     code, out = _record(tmp_path, name)
     assert code == 130 and len(calls) == 5
     assert not list(tmp_path.iterdir())
+
+
+def test_terrain_boxes_are_coloured_by_the_height_of_their_tops():
+    import mujoco
+
+    from deepgait_warp.controller.video import shade_terrain
+    from deepgait_warp.robot.model import make_robot_mjcf
+
+    # three treads one 12 cm riser apart and a second box at the first tread's height
+    boxes = np.array([[0.0, 0.0, 0.06, 0.15, 1.0, 0.06], [0.3, 0.0, 0.12, 0.15, 1.0, 0.12],
+                      [0.6, 0.0, 0.18, 0.15, 1.0, 0.18], [0.0, 2.0, 0.06, 0.15, 1.0, 0.06]])
+    model = mujoco.MjModel.from_xml_string(make_robot_mjcf(terrain_boxes=boxes, ground_plane=True))
+    before = model.geom_rgba.copy()
+    shade_terrain(model)
+    tread = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"tbox{i}") for i in range(4)]
+    rgba = model.geom_rgba[tread]
+    assert np.allclose(rgba[0], rgba[3]), "one level, one colour"
+    step_contrast = np.linalg.norm(np.diff(rgba[:3, :3], axis=0), axis=1)
+    assert (step_contrast > 0.1).all(), f"treads one riser apart look alike: {step_contrast}"
+    others = np.setdiff1d(np.arange(model.ngeom), tread)
+    assert np.array_equal(model.geom_rgba[others], before[others]), "robot and ground plane keep their colours"

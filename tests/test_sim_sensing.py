@@ -44,7 +44,9 @@ def test_lifted_foot_reads_no_contact(flat, backend):
     for _ in range(15):
         sim.step_control(q)
     c = sim.foot_contact
-    assert c[0].tolist() == [False, True, True, True]
+    # On three feet the centre of mass lies on the RF-LH diagonal: the robot settles on that diagonal
+    # and RH may rise too (friction holds the feet where they stand instead of letting them slide).
+    assert c[0].tolist()[:3] == [False, True, True]
     assert sim.foot_contact_force[0, 0] == 0.0
     assert sim.foot_pos_w[0, 0, 2] > 0.031 + 0.05
     assert c[1].all()
@@ -119,3 +121,43 @@ def test_yaw_quat_rotmat():
     yaw = torch.tensor([0.0, math.pi / 2, -2.0], dtype=torch.float64)
     R = frames.quat_to_matrix(frames.yaw_to_quat(yaw))
     assert torch.allclose(R[1], torch.tensor([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]], dtype=torch.float64), atol=1e-12)
+
+
+def _feet_held_apart(sim, seconds=2.0):
+    """Stand, then hold joint targets that put the front feet 4 cm further forward and the hind
+    feet 4 cm further back than they stand: internal forces, no net push. Returns the largest
+    horizontal foot drift (m) over ``seconds`` and the mean tangential/normal force ratio."""
+    from deepgait_warp.robot.kinematics import inverse_kinematics
+
+    standing = sim.spawn_joint_pos.clone()
+    for _ in range(100):
+        sim.step_control(standing)
+    spread = sim.foot_pos_b.clone()
+    spread[:, :2, 0] += 0.04
+    spread[:, 2:, 0] -= 0.04
+    targets, _ = inverse_kinematics(spread.float())
+    targets = targets.to(standing)
+    for _ in range(30):
+        sim.step_control(targets)
+    start = sim.foot_pos_w.clone()
+    for _ in range(int(round(seconds / sim.control_dt_s))):
+        sim.step_control(targets)
+    drift = (sim.foot_pos_w - start)[..., :2].norm(dim=-1).max()
+    force = sim.foot_contact_force_w
+    return float(drift), float((force[..., :2].norm(dim=-1) / force[..., 2]).mean())
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_loaded_feet_hold_against_internal_forces(flat, backend):
+    """Elliptic cones with hard friction (the default) hold the feet under a tangential load of half
+    the normal one; MuJoCo's pyramidal cones with impratio 1 let them creep until the load is gone."""
+    from deepgait_warp.sim.world import SimConfig
+
+    held = Sim(flat, 2, base_positions=FLAT_POS[:2], backend=backend)
+    assert held.cfg.friction_cone == "elliptic" and held.backend.cfg.impratio == 100.0
+    drift, ratio = _feet_held_apart(held)
+    assert drift < 0.003 and ratio > 0.3, (drift, ratio)
+    soft = Sim(flat, 2, base_positions=FLAT_POS[:2], backend=backend,
+               config=SimConfig(backend=backend, friction_cone="pyramidal", impratio=1.0))
+    soft_drift, soft_ratio = _feet_held_apart(soft)
+    assert soft_drift > 3 * drift and soft_ratio < 0.05, (soft_drift, soft_ratio)

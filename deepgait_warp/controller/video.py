@@ -2,7 +2,9 @@
 
 Offscreen MuJoCo renders (EGL, no display needed) of a few robots, the camera following each
 robot's base, the plan's target footholds drawn as small discs (green: in contact, orange: the
-swing's target); tiles side by side, written as an H.264 mp4 (PyAV, the ``record`` extra) or an
+swing's target), the terrain's boxes coloured by the height of their tops (``shade_terrain``: a
+stair's treads, a gap's pit and a stone's top each get their own colour, where one grey hides
+them); tiles side by side, written as an H.264 mp4 (PyAV, the ``record`` extra) or an
 animated GIF (no encoder needed). Every backend renders: its robots' state is drawn on the MJCF
 model of their (mass, shank) variant. Used by ``deepgait record`` (controller/record.py) and
 ``deepgait run --record`` (deployment).
@@ -17,6 +19,7 @@ import numpy as np
 
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.io_utils import atomic_path
+from deepgait_warp.robot.model import TERRAIN_CONTYPE
 from deepgait_warp.sim.world import ModelLayout
 
 FRAME_FORMATS = (".mp4", ".gif")
@@ -36,6 +39,44 @@ def check_frame_path(path: str | Path, option: str = "--record") -> Path:
             raise UserInputError(f"{option}: writing .mp4 needs PyAV, the 'record' extra (pip install -e "
                                  "'.[record]'); a .gif needs nothing") from None
     return path
+
+
+# Terrain colours from the lowest top to the highest: pit blue-grey, mid green, high sand.
+TERRAIN_COLOUR_STOPS = np.array([[0.30, 0.36, 0.48], [0.42, 0.60, 0.42], [0.86, 0.76, 0.52]])
+# The colour stops span at least this height, so that a terrain a few centimetres high is not
+# painted pit-blue to sand (m).
+TERRAIN_COLOUR_SPAN_MIN_M = 0.3
+# Tops within this of each other are one level (m); every other level is drawn darker.
+TERRAIN_LEVEL_RESOLUTION_M = 0.01
+TERRAIN_ALTERNATE_LEVEL_BRIGHTNESS = 0.75
+
+
+def terrain_colour(top_z_m: np.ndarray, low_m: float, high_m: float) -> np.ndarray:
+    """(K,4) RGBA for terrain tops ``top_z_m`` (K,): the colour stops spread from low_m to high_m."""
+    span = max(high_m - low_m, TERRAIN_COLOUR_SPAN_MIN_M)
+    u = np.clip((np.asarray(top_z_m, dtype=np.float64) - low_m) / span, 0.0, 1.0) * (len(TERRAIN_COLOUR_STOPS) - 1)
+    lower = np.minimum(np.floor(u).astype(int), len(TERRAIN_COLOUR_STOPS) - 2)
+    frac = (u - lower)[:, None]
+    rgb = TERRAIN_COLOUR_STOPS[lower] * (1.0 - frac) + TERRAIN_COLOUR_STOPS[lower + 1] * frac
+    return np.concatenate([rgb, np.ones((len(rgb), 1))], 1)
+
+
+def shade_terrain(model) -> None:
+    """Colour ``model``'s terrain boxes (its contype) by the height of their tops, in place (a
+    rendering attribute only: contacts and dynamics do not read ``geom_rgba``). The distinct levels,
+    ranked by height, alternate in brightness, so that two treads one riser apart never look alike
+    even where the colour ramp changes little between them."""
+    import mujoco
+
+    terrain = np.flatnonzero(model.geom_contype == TERRAIN_CONTYPE)
+    boxes = terrain[model.geom_type[terrain] == mujoco.mjtGeom.mjGEOM_BOX]
+    if len(boxes) == 0:
+        return
+    tops = model.geom_pos[boxes, 2] + model.geom_size[boxes, 2]
+    rgba = terrain_colour(tops, float(tops.min()), float(tops.max()))
+    _, level = np.unique(np.round(tops / TERRAIN_LEVEL_RESOLUTION_M), return_inverse=True)
+    rgba[level % 2 == 1, :3] *= TERRAIN_ALTERNATE_LEVEL_BRIGHTNESS
+    model.geom_rgba[boxes] = rgba.astype(model.geom_rgba.dtype)
 
 
 def _model_of(sim, i: int):
@@ -71,6 +112,8 @@ class FrameRecorder:
         model = _model_of(sim, self.robots[0])
         model.vis.headlight.ambient[:] = 0.45        # the scene's own lights leave the robot dark
         model.vis.headlight.diffuse[:] = 0.75
+        for robot in self.robots:  # every variant model drawn (mass, shank) shows the terrain's heights
+            shade_terrain(_model_of(sim, robot))
         try:
             self.renderer = mujoco.Renderer(model, height, width)
         except Exception as exc:  # no GL context: the one thing this machine cannot do here

@@ -9,6 +9,7 @@ from pathlib import Path
 from deepgait_warp.cli_output import quiet_stdout
 from deepgait_warp.cli_types import int_at_least
 from deepgait_warp.errors import UserInputError
+from deepgait_warp.robot.model import FRICTION_CONE, FRICTION_CONES, IMPRATIO_OF_CONE
 
 
 def _names(text: str, allowed: tuple[str, ...], flag: str) -> tuple[str, ...]:
@@ -46,6 +47,9 @@ def register(subparsers) -> None:
     p.add_argument("--shank-scale", type=float, default=1.0,
                    help="shank length as a multiple of the robot's (0.8 to 1.2, default 1; the planner is not told)")
     p.add_argument("--torque-limit-nm", type=float, default=40.0, help="joint torque limit (N m, default 40)")
+    p.add_argument("--friction-cone", choices=FRICTION_CONES, default=FRICTION_CONE,
+                   help=f"contact model: elliptic cones, impratio {IMPRATIO_OF_CONE['elliptic']:g} (default), or "
+                        f"MuJoCo's default pyramidal cones, impratio {IMPRATIO_OF_CONE['pyramidal']:g} (docs/sim.md)")
     p.add_argument("--record", metavar="FILE.mp4|FILE.gif",
                    help="video of the first row's first robots, camera following each (.mp4 needs the 'record' "
                         "extra; .gif needs nothing)")
@@ -64,7 +68,8 @@ def _controller_policy(path: str | None):
     return load_controller_policy(path, "--controller-policy")
 
 
-def _controller_config(payload_kg: float, torque_limit_nm: float, shank_scale: float = 1.0):
+def _controller_config(payload_kg: float, torque_limit_nm: float, shank_scale: float = 1.0,
+                       friction_cone: str = FRICTION_CONE):
     import dataclasses
 
     from deepgait_warp.config import validate
@@ -76,6 +81,9 @@ def _controller_config(payload_kg: float, torque_limit_nm: float, shank_scale: f
     if not 0.8 <= shank_scale <= 1.2:
         raise UserInputError(f"--shank-scale: {shank_scale:g} is out of range; expected 0.8 to 1.2")
     cfg = with_torque_limit(ControllerEnvConfig(), torque_limit_nm)
+    if friction_cone != cfg.sim.friction_cone:
+        cfg = dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, friction_cone=friction_cone,
+                                                               impratio=IMPRATIO_OF_CONE[friction_cone]))
     if payload_kg:
         cfg = dataclasses.replace(cfg, reset=dataclasses.replace(cfg.reset, base_mass_kg=ANYMAL_B.base.mass_kg + payload_kg))
     if shank_scale != 1.0:
@@ -104,7 +112,8 @@ def _writable(path: str | None, suffixes: str | tuple[str, ...], flag: str) -> P
 
 # Options the table sets itself (deployment/table.py), with their defaults.
 _SET_BY_TABLE = {"planner": "policy", "planner_policy": None, "controller": "planned_base", "controller_policy": None,
-                 "payload_kg": 0.0, "shank_scale": 1.0, "record": None, "trajectory": None}
+                 "payload_kg": 0.0, "shank_scale": 1.0, "friction_cone": FRICTION_CONE, "record": None,
+                 "trajectory": None}
 
 
 def cmd_table(args) -> int:
@@ -151,7 +160,7 @@ def cmd_run(args) -> int:
     controllers = _names(args.controller, CONTROLLERS, "--controller")
     if "policy" in controllers and args.controller_policy is None:
         raise UserInputError("--controller policy: needs --controller-policy FILE")
-    ccfg = _controller_config(args.payload_kg, args.torque_limit_nm, args.shank_scale)
+    ccfg = _controller_config(args.payload_kg, args.torque_limit_nm, args.shank_scale, args.friction_cone)
     out_dir = Path(args.out) if args.out else None
     if out_dir is not None and out_dir.exists() and not out_dir.is_dir():
         raise UserInputError(f"--out: {str(out_dir)!r} is a file; expected a folder")

@@ -180,6 +180,7 @@ def evaluate_deployment(planner_policy, terrain_name: str, section_choice: str |
     return {"terrain": terrain_name, "terrain_seed": cfg.terrain_seed, "seed": seed,
             "training_seed": training_seed(meta), "joint_torque_limit_nm": ccfg.joint_torque_limit_nm,
             "base_mass_kg": ccfg.reset.base_mass_kg or None, "shank_length_m": ccfg.reset.shank_length_m or None,
+            "friction_cone": ccfg.sim.friction_cone, "impratio": ccfg.sim.impratio,
             "deployment": to_dict(deploy_cfg or DeploymentConfig()), "rows": rows, "recorders": attached}
 
 
@@ -193,6 +194,8 @@ def format_table(result: dict) -> str:
     held = "held out" if trained is not None and trained != result["seed"] else "NOT held out"
     lines = [f"GP -> GC -> PD on {result['terrain']} (terrain seed {result['terrain_seed']}), evaluation seed "
              f"{result['seed']} ({held}), torque limit {result['joint_torque_limit_nm']:g} N m"
+             + (f", {result['friction_cone']} friction cones (impratio {result['impratio']:g})"
+                if result.get("friction_cone") else "")
              + (f", base mass {result['base_mass_kg']:g} kg" if result.get("base_mass_kg") else "")
              + (f", shank {result['shank_length_m']:.3f} m" if result.get("shank_length_m") else "")
              + (f"; planner {Path(result['planner_policy']).name}" if result.get("planner_policy") else ""),

@@ -15,6 +15,9 @@ Deviations from the source description (also listed in the file header):
 - joint limits are not enforced (the source's +-9.42 rad is practically free);
 - the actuators are MuJoCo position servos: tau = Kp (q* - q) - Kd qdot, clipped to
   +-80 N m (the ANYdrive series elasticity and actuator network are not modelled);
+- contacts: elliptic friction cones with impratio 100 (MuJoCo's default pyramidal cones with
+  impratio 1 let a loaded foot creep under tangential loads well inside its friction cone;
+  docs/sim.md, "Friction cones");
 - collision filtering: robot geoms have contype 1 / conaffinity 0, terrain geoms
   contype 0 / conaffinity 1, so robots touch terrain only (no self- or robot-robot
   contact).
@@ -39,6 +42,13 @@ ROBOT_CONTYPE, ROBOT_CONAFFINITY = 1, 0
 TERRAIN_CONTYPE, TERRAIN_CONAFFINITY = 0, 1
 DEFAULT_KP, DEFAULT_KD = 80.0, 2.0
 TIMESTEP_S = 0.0025
+# Contact models: friction cone -> the ratio of frictional to normal constraint impedance used with
+# it (MuJoCo's <option cone impratio>). Elliptic cones with hard friction hold a loaded foot where
+# it stands (the default); pyramidal with impratio 1 is MuJoCo's own default, kept for comparison.
+IMPRATIO_OF_CONE = {"elliptic": 100.0, "pyramidal": 1.0}
+FRICTION_CONES = tuple(IMPRATIO_OF_CONE)
+FRICTION_CONE = "elliptic"
+IMPRATIO = IMPRATIO_OF_CONE[FRICTION_CONE]
 
 ASSET_NAME = "anymal_b_like.xml"
 
@@ -168,8 +178,11 @@ def make_robot_mjcf(base_mass_kg: float | None = None, shank_length_m: float | N
                     shank_length_scale: float | None = None, *, kp: float = DEFAULT_KP, kd: float = DEFAULT_KD,
                     effort_limit_nm: float | None = None, terrain_boxes: np.ndarray | None = None,
                     ground_plane: bool = False, plane_z_m: float = 0.0, spawn_height_m: float | None = None,
-                    timestep_s: float = TIMESTEP_S, memory_mb: float = 8.0) -> str:
+                    timestep_s: float = TIMESTEP_S, memory_mb: float = 8.0, friction_cone: str = FRICTION_CONE,
+                    impratio: float = IMPRATIO) -> str:
     """The ANYmal-B-like model as MJCF text (optionally with terrain geoms in the world)."""
+    if friction_cone not in FRICTION_CONES:
+        raise UserInputError(f"friction cone {friction_cone!r}; expected one of {', '.join(FRICTION_CONES)}")
     mass = resolve_base_mass(base_mass_kg)
     L = resolve_shank_length(shank_length_m, shank_length_scale)
     total = mass + ANYMAL_B.total_mass_kg - ANYMAL_B.base.mass_kg
@@ -187,7 +200,7 @@ def make_robot_mjcf(base_mass_kg: float | None = None, shank_length_m: float | N
     return f"""{header}
 <mujoco model="anymal_b_like">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{timestep_s:.6g}" integrator="implicitfast" cone="pyramidal"/>
+  <option timestep="{timestep_s:.6g}" integrator="implicitfast" cone="{friction_cone}" impratio="{impratio:.6g}"/>
   <size memory="{int(memory_mb * 1024)}K"/>
   <default>
     <default class="robot">

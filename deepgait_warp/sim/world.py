@@ -21,7 +21,8 @@ import numpy as np
 from deepgait_warp.config import bounds
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.robot.anymal_b import ANYMAL_B, JOINT_NAMES
-from deepgait_warp.robot.model import FOOT_GEOMS, NON_FOOT_GEOMS, make_robot_mjcf, resolve_base_mass, resolve_shank_length
+from deepgait_warp.robot.model import (FOOT_GEOMS, FRICTION_CONE, FRICTION_CONES, IMPRATIO, NON_FOOT_GEOMS, make_robot_mjcf,
+                                       resolve_base_mass, resolve_shank_length)
 from deepgait_warp.sim.backends import BACKENDS, CPU_ONLY_BACKENDS, DEFAULT_BACKEND, default_backend
 
 
@@ -38,6 +39,8 @@ class SimConfig:
     effort_limit_nm: float = field(default=80.0, metadata=bounds(1.0, 1000.0))
     base_mass_kg: float = field(default=ANYMAL_B.base.mass_kg, metadata=bounds(5.0, 60.0))
     shank_length_m: float = field(default=ANYMAL_B.shank_length_m, metadata=bounds(0.17, 0.5))
+    friction_cone: str = field(default=FRICTION_CONE, metadata=bounds(choices=FRICTION_CONES))
+    impratio: float = field(default=IMPRATIO, metadata=bounds(1.0, 1000.0))  # frictional / normal impedance
     contact_force_threshold_n: float = field(default=1.0, metadata=bounds(0.0, 1000.0))
     num_threads: int = field(default=0, metadata=bounds(0, 256))  # mujoco_c: 0 = os.cpu_count()
     mujoco_memory_mb: float = field(default=8.0, metadata=bounds(0.5, 1024.0))  # mujoco_c arena per MjData
@@ -89,7 +92,8 @@ def world_mjcf(terrain, base_mass_kg: float, shank_length_m: float, cfg: SimConf
     boxes, plane, plane_z = terrain_geoms(terrain)
     return make_robot_mjcf(base_mass_kg, shank_length_m, kp=cfg.kp_nm_per_rad, kd=cfg.kd_nms_per_rad,
                            effort_limit_nm=cfg.effort_limit_nm, terrain_boxes=boxes, ground_plane=plane,
-                           plane_z_m=plane_z, timestep_s=cfg.physics_dt_s, memory_mb=cfg.mujoco_memory_mb)
+                           plane_z_m=plane_z, timestep_s=cfg.physics_dt_s, memory_mb=cfg.mujoco_memory_mb,
+                           friction_cone=cfg.friction_cone, impratio=cfg.impratio)
 
 
 @dataclass(frozen=True)

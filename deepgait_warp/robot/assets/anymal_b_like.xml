@@ -11,7 +11,7 @@
 -->
 <mujoco model="anymal_b_like">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.0025" integrator="implicitfast" cone="pyramidal"/>
+  <option timestep="0.0025" integrator="implicitfast" cone="elliptic" impratio="100"/>
   <size memory="8192K"/>
   <default>
     <default class="robot">

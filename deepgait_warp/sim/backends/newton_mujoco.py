@@ -59,7 +59,8 @@ _PROBE_MASS_SCALE, _PROBE_SHANK_SCALE = 1.37, 1.13
 def build_scene(terrain, cfg: SimConfig, num_envs: int, base_mass_kg: float, shank_length_m: float, device):
     """(newton.Model, SolverMuJoCo) of ``num_envs`` robots of one (mass, shank) variant on ``terrain``."""
     xml = make_robot_mjcf(base_mass_kg, shank_length_m, kp=cfg.kp_nm_per_rad, kd=cfg.kd_nms_per_rad,
-                          effort_limit_nm=cfg.effort_limit_nm, timestep_s=cfg.physics_dt_s)
+                          effort_limit_nm=cfg.effort_limit_nm, timestep_s=cfg.physics_dt_s,
+                          friction_cone=cfg.friction_cone, impratio=cfg.impratio)
     robot = newton.ModelBuilder()
     newton.solvers.SolverMuJoCo.register_custom_attributes(robot)
     robot.rigid_gap = 0.0  # Newton's default 0.1 m gap doubles the contacts of a standing robot
@@ -76,7 +77,8 @@ def build_scene(terrain, cfg: SimConfig, num_envs: int, base_mass_kg: float, sha
         scene.add_ground_plane(height=float(plane_z), cfg=shape_cfg)
     scene.replicate(robot, int(num_envs))
     model = scene.finalize(device=device)
-    solver = newton.solvers.SolverMuJoCo(model, njmax=cfg.njmax_per_world, nconmax=cfg.nconmax_per_world)
+    solver = newton.solvers.SolverMuJoCo(model, njmax=cfg.njmax_per_world, nconmax=cfg.nconmax_per_world,
+                                         cone=cfg.friction_cone, impratio=cfg.impratio)
     return model, solver
 
 
