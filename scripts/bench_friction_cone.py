@@ -18,15 +18,14 @@ import sys
 import time
 
 
-
 def run(terrain: str, num_envs: int, steps: int, rounds: int = 5) -> dict:
     from deepgait_warp.robot.model import IMPRATIO_OF_CONE
     from deepgait_warp.sim import Sim, SimConfig
     from deepgait_warp.sim.commands import _RawMujoco
 
     sims, raws = {}, {}
-    for name, impratio in IMPRATIO_OF_CONE.items():
-        sim = Sim(terrain, num_envs, config=SimConfig(friction_cone=name, impratio=impratio))
+    for name in IMPRATIO_OF_CONE:
+        sim = Sim(terrain, num_envs, config=SimConfig().with_friction_cone(name))
         for _ in range(3):
             sim.step_control(sim.spawn_joint_pos)
         model = sim.backend.cache.get(sim.cfg.base_mass_kg, sim.cfg.shank_length_m)

@@ -55,11 +55,8 @@ def test_model_based_controller_places_slow_crawl_footholds_at_the_real_torque_l
     on the foothold."""
     import dataclasses
 
-    from deepgait_warp.robot.model import IMPRATIO_OF_CONE
-
     cfg = ControllerEnvConfig(num_envs=12, plan=plan_presets()["slow_crawl"])
-    cfg = dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, friction_cone=friction_cone,
-                                                           impratio=IMPRATIO_OF_CONE[friction_cone]))
+    cfg = dataclasses.replace(cfg, sim=cfg.sim.with_friction_cone(friction_cone))
     assert cfg.joint_torque_limit_nm == 40.0
     out = evaluate(ModelBasedController(), cfg, 12, seed=21)
     assert out["planned_touchdowns"] >= 80

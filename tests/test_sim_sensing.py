@@ -158,6 +158,18 @@ def test_loaded_feet_hold_against_internal_forces(flat, backend):
     drift, ratio = _feet_held_apart(held)
     assert drift < 0.003 and ratio > 0.3, (drift, ratio)
     soft = Sim(flat, 2, base_positions=FLAT_POS[:2], backend=backend,
-               config=SimConfig(backend=backend, friction_cone="pyramidal", impratio=1.0))
+               config=SimConfig(backend=backend).with_friction_cone("pyramidal"))
+    assert soft.cfg.impratio == 1.0
     soft_drift, soft_ratio = _feet_held_apart(soft)
     assert soft_drift > 3 * drift and soft_ratio < 0.05, (soft_drift, soft_ratio)
+
+
+def test_a_contact_model_comes_with_its_impratio():
+    from deepgait_warp.errors import UserInputError
+    from deepgait_warp.sim.world import SimConfig
+
+    soft = SimConfig().with_friction_cone("pyramidal")
+    assert (soft.friction_cone, soft.impratio) == ("pyramidal", 1.0)
+    assert (soft.with_friction_cone("elliptic").friction_cone, soft.with_friction_cone("elliptic").impratio) == ("elliptic", 100.0)
+    with pytest.raises(UserInputError, match="friction cone 'square'"):
+        SimConfig().with_friction_cone("square")

@@ -82,8 +82,7 @@ def _controller_config(payload_kg: float, torque_limit_nm: float, shank_scale: f
         raise UserInputError(f"--shank-scale: {shank_scale:g} is out of range; expected 0.8 to 1.2")
     cfg = with_torque_limit(ControllerEnvConfig(), torque_limit_nm)
     if friction_cone != cfg.sim.friction_cone:
-        cfg = dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, friction_cone=friction_cone,
-                                                               impratio=IMPRATIO_OF_CONE[friction_cone]))
+        cfg = dataclasses.replace(cfg, sim=cfg.sim.with_friction_cone(friction_cone))
     if payload_kg:
         cfg = dataclasses.replace(cfg, reset=dataclasses.replace(cfg.reset, base_mass_kg=ANYMAL_B.base.mass_kg + payload_kg))
     if shank_scale != 1.0:

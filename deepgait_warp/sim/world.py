@@ -13,7 +13,7 @@ conaffinity 0, terrain contype 0 / conaffinity 1).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
@@ -21,7 +21,8 @@ import numpy as np
 from deepgait_warp.config import bounds
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.robot.anymal_b import ANYMAL_B, JOINT_NAMES
-from deepgait_warp.robot.model import (FOOT_GEOMS, FRICTION_CONE, FRICTION_CONES, IMPRATIO, NON_FOOT_GEOMS, make_robot_mjcf,
+from deepgait_warp.robot.model import (FOOT_GEOMS, FRICTION_CONE, FRICTION_CONES, IMPRATIO, IMPRATIO_OF_CONE, NON_FOOT_GEOMS,
+                                       make_robot_mjcf,
                                        resolve_base_mass, resolve_shank_length)
 from deepgait_warp.sim.backends import BACKENDS, CPU_ONLY_BACKENDS, DEFAULT_BACKEND, default_backend
 
@@ -47,6 +48,12 @@ class SimConfig:
     warp_cpu_graph: bool = True  # mujoco_warp on the Warp CPU device: replay a captured graph
     nconmax_per_world: int = field(default=96, metadata=bounds(1, 10000))  # mujoco_warp contact buffer
     njmax_per_world: int = field(default=384, metadata=bounds(4, 40000))
+
+    def with_friction_cone(self, cone: str) -> "SimConfig":
+        """This config with contact model ``cone`` and the impratio that goes with it (IMPRATIO_OF_CONE)."""
+        if cone not in IMPRATIO_OF_CONE:
+            raise UserInputError(f"friction cone {cone!r}; expected one of {', '.join(FRICTION_CONES)}")
+        return replace(self, friction_cone=cone, impratio=IMPRATIO_OF_CONE[cone])
 
     def check(self, where: str) -> None:
         if self.device != "cpu" and not self.device.startswith("cuda"):
