@@ -1,6 +1,7 @@
 """Benchmark GP -> GC -> PD against the bare controller environment (same run, interleaved).
 
-    python scripts/bench_deployment.py [--num-envs 64] [--steps 600] [--terrain flat_world] [--json]
+    python scripts/bench_deployment.py [--num-envs 64] [--steps 600] [--terrain flat_world]
+                                       [--replan-window STEPS ...] [--json]
 
 Times, step by step in turn so that load from other processes hits all alike:
 
@@ -10,6 +11,9 @@ Times, step by step in turn so that load from other processes hits all alike:
   planner's base, and at phase switches the planner's observation, policy, action decoding and
   transition LP for the robots that switch);
 - the planner share of the hierarchy step (its replans) is reported apart.
+
+``--replan-window`` (``DeploymentConfig.replan_window_steps``, default the config's) takes one or
+more windows; each is a row of its own, against its own bare environment.
 
 Goal (issue 15): the hierarchy steps at >= 50 % of the bare environment's rate. Robots whose
 episode ended keep standing in the hierarchy (it steps all N), so the rate stays comparable.
@@ -28,9 +32,10 @@ import torch
 from deepgait_warp.cli_output import quiet_stdout
 
 
-def run(num_envs: int, steps: int, terrain: str, seed: int = 7) -> dict:
+def run(num_envs: int, steps: int, terrain: str, replan_window: int | None = None, seed: int = 7) -> dict:
     from deepgait_warp.controller.config import ControllerEnvConfig
     from deepgait_warp.controller.env import ControllerEnv
+    from deepgait_warp.deployment.config import DeploymentConfig
     from deepgait_warp.deployment.hierarchy import Hierarchy
     from deepgait_warp.controller.planned_base import PlannedBaseController
     from deepgait_warp.planner.env import PlannerEnv
@@ -41,8 +46,9 @@ def run(num_envs: int, steps: int, terrain: str, seed: int = 7) -> dict:
     policy = load_planner_policy(shipped_policy_path("planner", terrain))
     cfg = env_config_for(policy.meta, terrain, num_envs, seed)
     penv = PlannerEnv(cfg)
+    deploy = DeploymentConfig() if replan_window is None else DeploymentConfig(replan_window_steps=replan_window)
     hierarchy = Hierarchy(policy, PlannedBaseController(), cfg, penv.view, penv.transition, penv.phase.clone(),
-                          penv.goal.clone(), cfg.episode.max_phases, seed=seed)
+                          penv.goal.clone(), cfg.episode.max_phases, cfg=deploy, seed=seed)
     bare = ControllerEnv(ControllerEnvConfig(num_envs=num_envs, terrain=terrain), seed=seed)
     zero = torch.zeros(num_envs, 12)
     for _ in range(10):  # warm-up
@@ -70,6 +76,7 @@ def run(num_envs: int, steps: int, terrain: str, seed: int = 7) -> dict:
             hier_t.append(t2 - t1)
     b, h = statistics.median(bare_t), statistics.median(hier_t)
     return {"num_envs": num_envs, "terrain": terrain, "steps": steps,
+            "replan_window_steps": deploy.replan_window_steps,
             "bare_env_step_ms": b * 1e3, "hierarchy_step_ms": h * 1e3,
             "bare_env_step_mean_ms": 1e3 * sum(bare_t) / steps, "hierarchy_step_mean_ms": 1e3 * sum(hier_t) / steps,
             "rate_ratio_median": b / h, "rate_ratio_mean": sum(bare_t) / sum(hier_t),
@@ -83,18 +90,20 @@ def main() -> None:
     ap.add_argument("--num-envs", type=int, nargs="+", default=[64])
     ap.add_argument("--steps", type=int, default=600)
     ap.add_argument("--terrain", default="flat_world")
+    ap.add_argument("--replan-window", type=int, nargs="+", default=[None],
+                    help="DeploymentConfig.replan_window_steps, one row each (default: the config's)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     torch.set_num_threads(1)
     with quiet_stdout(args.json):
-        rows = [run(n, args.steps, args.terrain) for n in args.num_envs]
+        rows = [run(n, args.steps, args.terrain, w) for w in args.replan_window for n in args.num_envs]
     if args.json:
         print(json.dumps({"machine": platform.processor() or platform.machine(), "rows": rows}, indent=2))
         return
-    print(f"{'N':>5} {'bare ms':>8} {'hierarchy ms':>13} {'rate ratio':>11} {'(means)':>8} {'planner share':>14} "
+    print(f"{'N':>5} {'window':>6} {'bare ms':>8} {'hierarchy ms':>13} {'rate ratio':>11} {'(means)':>8} {'planner share':>14} "
           f"{'replans/step':>13}")
     for r in rows:
-        print(f"{r['num_envs']:>5} {r['bare_env_step_ms']:>8.2f} {r['hierarchy_step_ms']:>13.2f} "
+        print(f"{r['num_envs']:>5} {r['replan_window_steps']:>6} {r['bare_env_step_ms']:>8.2f} {r['hierarchy_step_ms']:>13.2f} "
               f"{r['rate_ratio_median']:>11.2f} {r['rate_ratio_mean']:>8.2f} "
               f"{100 * r['planner_share_of_hierarchy']:>13.1f}% {r['replan_calls_per_step']:>13.2f}")
 

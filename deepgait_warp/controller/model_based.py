@@ -68,6 +68,9 @@ class ModelBasedConfig:
     # clearance_m above the higher end in the first 1 - swing_horizontal_share of the swing, level
     # while the foot moves, straight down to the foothold after swing_horizontal_share).
     swing_profile: str = field(default="bump", metadata=bounds(choices=("bump", "box")))
+    # The per-step math as one Warp kernel (model_based_kernel.py) or as the torch reference below
+    # (the same formulas; a test holds them together).
+    implementation: str = field(default="warp", metadata=bounds(choices=("warp", "torch")))
 
 
 def smoothstep(s: torch.Tensor) -> torch.Tensor:
@@ -115,10 +118,18 @@ def _gather_phase(x: torch.Tensor, phase: torch.Tensor) -> torch.Tensor:
     return torch.gather(x, 1, idx).squeeze(1)
 
 
-def support_points(plan, shift: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Per phase (N, P): the desired base xy (N, P, 2), yaw (N, P) and mean target-foothold z (N, P)."""
+def support_points(plan, shift: float, phase: torch.Tensor | None = None
+                   ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The desired base xy (N, K, 2), yaw (N, K) and mean target-foothold z (N, K) of the plan
+    phases ``phase`` (N, K) of every robot (None: every phase, K = P)."""
     targets, contacts = plan.targets, plan.contacts
-    kept = contacts & torch.cat([contacts[:, 1:], contacts[:, -1:]], dim=1)      # closed in p and p+1
+    if phase is None:
+        following = torch.cat([contacts[:, 1:], contacts[:, -1:]], dim=1)
+    else:
+        rows = torch.arange(plan.num_envs, device=phase.device).unsqueeze(1)
+        following = contacts[rows, (phase + 1).clamp(max=plan.num_phases - 1)]
+        targets, contacts = targets[rows, phase], contacts[rows, phase]
+    kept = contacts & following                                                   # closed in p and p+1
     kept = torch.where(kept.sum(-1, keepdim=True) >= 2, kept, torch.ones_like(kept))
     w = kept.float().unsqueeze(-1)
     support = (targets[..., :2] * w).sum(2) / w.sum(2)
@@ -136,6 +147,7 @@ class ModelBasedController:
     def __init__(self, cfg: ModelBasedConfig | None = None):
         self.cfg = cfg or ModelBasedConfig()
         self.env = None
+        self._kernel = None
 
     def for_env(self, env) -> "ModelBasedController":
         bound = type(self)(self.cfg)
@@ -155,6 +167,16 @@ class ModelBasedController:
 
     def joint_targets(self) -> torch.Tensor:
         """q* (N, 12) for the environment's current state, plan and clocks."""
+        if self.cfg.implementation == "warp":
+            if self._kernel is None:
+                from deepgait_warp.controller.model_based_kernel import ModelBasedKernel
+
+                self._kernel = ModelBasedKernel(self)
+            return self._kernel.joint_targets().clone()
+        return self.joint_targets_reference()
+
+    def joint_targets_reference(self) -> torch.Tensor:
+        """``joint_targets`` by the torch reference (module doc)."""
         env, cfg = self.env, self.cfg
         plan, state = env.plan, env.state
         n, p = plan.num_envs, plan.num_phases
@@ -191,23 +213,9 @@ class ModelBasedController:
     def _intervals(plan, rows: torch.Tensor, idx: torch.Tensor):
         """Per (robot, foot) at the current phase: the swing's start and end (from the end of the
         last closed phase to the start of the next one), the current stance's start (plan time),
-        and the index of the last closed phase (-1 if none)."""
-        n, p = plan.num_envs, plan.num_phases
-        contacts, end = plan.contacts, plan.phase_end
-        start = end - plan.durations
-        phase = torch.arange(p, device=contacts.device).view(1, p, 1).expand(n, p, 4)
-        last_closed = torch.cummax(torch.where(contacts, phase, -1), dim=1).values[rows, idx]
-        last_open = torch.cummax(torch.where(contacts, -1, phase), dim=1).values[rows, idx]
-        next_closed = torch.flip(torch.cummin(torch.flip(torch.where(contacts, phase, p), [1]), 1).values,
-                                 [1])[rows, idx]
-
-        def at(times: torch.Tensor, phase_idx: torch.Tensor) -> torch.Tensor:  # (N, P) at (N, 4) indices
-            return torch.gather(times.unsqueeze(-1).expand(n, p, 4), 1, phase_idx.unsqueeze(1)).squeeze(1)
-
-        swing_t0 = torch.where(last_closed >= 0, at(end, last_closed.clamp(min=0)), start[:, :1].expand(n, 4))
-        swing_t1 = torch.where(next_closed < p, at(start, next_closed.clamp(max=p - 1)), end[:, -1:].expand(n, 4))
-        stance_t0 = torch.where(last_open >= 0, at(end, last_open.clamp(min=0)), torch.full_like(swing_t0, -1e6))
-        return swing_t0, swing_t1, stance_t0, last_closed
+        and the index of the last closed phase (-1 if none) (``PhasePlan.foot_timing``)."""
+        timing = plan.foot_timing.at(rows, idx)
+        return timing.swing_t0, timing.swing_t1, timing.stance_t0, timing.last_closed
 
     def _hold_early_touchdowns(self, curve: torch.Tensor, closed: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
         """Swing curves (N, 4, 3) with every foot that touched down early (module doc, config) held
@@ -243,16 +251,20 @@ class ModelBasedController:
 
     def _desired_base(self, plan, rows, idx, eta):
         """The desired base position (N, 3) and rotation (N, 3, 3) (module doc)."""
+        base, yaw = self._support_pose(plan, idx, eta)
+        return base, self._desired_rotation(yaw, self.env.state.base_rot_w)
+
+    def _support_pose(self, plan, idx, eta):
+        """The support-point base position (N, 3) and yaw (N,) rad, moving from phase idx-1's
+        support point to phase idx's over phase idx (module doc)."""
         cfg = self.cfg
-        sup_xy, sup_yaw, sup_z = support_points(plan, cfg.support_shift)
-        prev = (idx - 1).clamp(min=0)
+        sup_xy, sup_yaw, sup_z = support_points(plan, cfg.support_shift, torch.stack([(idx - 1).clamp(min=0), idx], 1))
         e = smoothstep(eta)
-        xy = sup_xy[rows, prev] + (sup_xy[rows, idx] - sup_xy[rows, prev]) * e.unsqueeze(1)
-        dyaw = torch.remainder(sup_yaw[rows, idx] - sup_yaw[rows, prev] + torch.pi, 2 * torch.pi) - torch.pi
-        yaw = sup_yaw[rows, prev] + dyaw * e
-        z = (sup_z[rows, prev] + (sup_z[rows, idx] - sup_z[rows, prev]) * e + self.base_height_m
-             + cfg.base_height_offset_m)
-        return torch.cat([xy, z.unsqueeze(1)], 1), self._desired_rotation(yaw, self.env.state.base_rot_w)
+        xy = sup_xy[:, 0] + (sup_xy[:, 1] - sup_xy[:, 0]) * e.unsqueeze(1)
+        dyaw = torch.remainder(sup_yaw[:, 1] - sup_yaw[:, 0] + torch.pi, 2 * torch.pi) - torch.pi
+        yaw = sup_yaw[:, 0] + dyaw * e
+        z = sup_z[:, 0] + (sup_z[:, 1] - sup_z[:, 0]) * e + self.base_height_m + cfg.base_height_offset_m
+        return torch.cat([xy, z.unsqueeze(1)], 1), yaw
 
     def _desired_rotation(self, yaw_d: torch.Tensor, rot_w: torch.Tensor,
                           reference_rp: torch.Tensor | None = None) -> torch.Tensor:

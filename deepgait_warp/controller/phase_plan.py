@@ -62,6 +62,46 @@ def lookahead_targets(footholds: torch.Tensor, contacts: torch.Tensor) -> torch.
 
 
 @dataclass
+class FootTiming:
+    """Per robot, phase and foot (N, P, 4), in plan time (s): where the foot's current or next swing
+    starts and ends (from the end of its last closed phase to the start of its next one; a foot
+    never closed before swings from the plan's start, one never closed again until the plan's
+    end), where its current stance started (-1e6 if it has been closed since the plan's start),
+    and the index of its last closed phase at or before this one (-1 if none)."""
+
+    swing_t0: torch.Tensor
+    swing_t1: torch.Tensor
+    stance_t0: torch.Tensor
+    last_closed: torch.Tensor
+
+    def at(self, rows: torch.Tensor, phase: torch.Tensor) -> "FootTiming":
+        """The (N, 4) rows of robots ``rows`` at their phases ``phase`` (N,)."""
+        return FootTiming(self.swing_t0[rows, phase], self.swing_t1[rows, phase],
+                          self.stance_t0[rows, phase], self.last_closed[rows, phase])
+
+    def set_rows(self, rows: torch.Tensor, other: "FootTiming") -> None:
+        for name in ("swing_t0", "swing_t1", "stance_t0", "last_closed"):
+            getattr(self, name)[rows] = getattr(other, name)
+
+
+def foot_timing(contacts: torch.Tensor, start: torch.Tensor, end: torch.Tensor) -> FootTiming:
+    """``FootTiming`` of plans with contacts (N, P, 4) and phases from ``start`` to ``end`` (N, P)."""
+    n, p = contacts.shape[:2]
+    phase = torch.arange(p, device=contacts.device).view(1, p, 1).expand(n, p, 4)
+    last_closed = torch.cummax(torch.where(contacts, phase, -1), dim=1).values
+    last_open = torch.cummax(torch.where(contacts, -1, phase), dim=1).values
+    next_closed = torch.flip(torch.cummin(torch.flip(torch.where(contacts, phase, p), [1]), 1).values, [1])
+
+    def at(times: torch.Tensor, phase_idx: torch.Tensor) -> torch.Tensor:  # (N, P) at (N, P, 4) indices
+        return torch.gather(times.unsqueeze(-1).expand(n, p, 4), 1, phase_idx)
+
+    swing_t0 = torch.where(last_closed >= 0, at(end, last_closed.clamp(min=0)), start[:, :1, None].expand(n, p, 4))
+    swing_t1 = torch.where(next_closed < p, at(start, next_closed.clamp(max=p - 1)), end[:, -1:, None].expand(n, p, 4))
+    stance_t0 = torch.where(last_open >= 0, at(end, last_open.clamp(min=0)), torch.full_like(swing_t0, -1e6))
+    return FootTiming(swing_t0, swing_t1, stance_t0, last_closed)
+
+
+@dataclass
 class PhasePlan:
     footholds: torch.Tensor
     contacts: torch.Tensor
@@ -97,6 +137,16 @@ class PhasePlan:
             self.__dict__["_phase_end"] = cached
         return cached
 
+    @property
+    def foot_timing(self) -> "FootTiming":
+        """Every foot's swing and stance intervals at every phase (``FootTiming``; cached like
+        ``phase_end``, refreshed by ``assign`` and ``write_from``)."""
+        cached = self.__dict__.get("_foot_timing")
+        if cached is None or cached.last_closed.shape != self.contacts.shape:
+            cached = foot_timing(self.contacts, self.phase_end - self.durations, self.phase_end)
+            self.__dict__["_foot_timing"] = cached
+        return cached
+
     def total_duration(self) -> torch.Tensor:
         """(N,) plan time covered after the environment clock's zero."""
         return self.durations.sum(1) - self.t0
@@ -121,6 +171,7 @@ class PhasePlan:
         for name in ("footholds", "contacts", "durations", "targets", "t0"):
             getattr(self, name)[env_ids] = getattr(other, name)
         self.__dict__.pop("_phase_end", None)
+        self.__dict__.pop("_foot_timing", None)
 
     def write_from(self, env_ids: torch.Tensor, slot: torch.Tensor, footholds: torch.Tensor,
                    contacts: torch.Tensor, durations: torch.Tensor, hold_s: float = 1e6) -> None:
@@ -138,7 +189,11 @@ class PhasePlan:
         new_d = torch.where(at, durations.unsqueeze(1), torch.where(after, torch.full_like(rows_d, hold_s), rows_d))
         self.footholds[env_ids], self.contacts[env_ids], self.durations[env_ids] = new_f, new_c, new_d
         self.targets[env_ids] = lookahead_targets(new_f, new_c)
-        self.phase_end[env_ids] = torch.cumsum(new_d, dim=1)
+        new_end = torch.cumsum(new_d, dim=1)
+        self.phase_end[env_ids] = new_end
+        cached = self.__dict__.get("_foot_timing")
+        if cached is not None:
+            cached.set_rows(env_ids, foot_timing(new_c, new_end - new_d, new_end))
 
     def padded(self, num_phases: int) -> "PhasePlan":
         """The plan extended to ``num_phases`` by holding its last phase (practically forever)."""

@@ -104,7 +104,7 @@ class PlannedBaseController(ModelBasedController):
         base = a + (b - a) * s.unsqueeze(1)
         base[:, 2] += self.cfg.base_height_offset_m
         if self.support_weight > 0.0:
-            support, _ = super()._desired_base(plan, rows, idx, eta)
+            support, _ = self._support_pose(plan, idx, eta)
             base[:, :2] += self.support_weight * (support[:, :2] - base[:, :2])
         reference = roll_pitch if self.follow_planned_attitude else None
         return base, self._desired_rotation(ya + dyaw * s, self.env.state.base_rot_w, reference)

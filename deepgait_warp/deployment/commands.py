@@ -50,6 +50,9 @@ def register(subparsers) -> None:
     p.add_argument("--friction-cone", choices=FRICTION_CONES, default=FRICTION_CONE,
                    help=f"contact model: elliptic cones, impratio {IMPRATIO_OF_CONE['elliptic']:g} (default), or "
                         f"MuJoCo's default pyramidal cones, impratio {IMPRATIO_OF_CONE['pyramidal']:g} (docs/sim.md)")
+    p.add_argument("--replan-window", type=int_at_least(1), default=None, metavar="STEPS",
+                   help="replans batched over this many 10 ms control steps (1 to 50; default "
+                        "DeploymentConfig.replan_window_steps; docs/deployment.md, \"Timing\")")
     p.add_argument("--record", metavar="FILE.mp4|FILE.gif",
                    help="video of the first row's first robots, camera following each (.mp4 needs the 'record' "
                         "extra; .gif needs nothing)")
@@ -92,6 +95,20 @@ def _controller_config(payload_kg: float, torque_limit_nm: float, shank_scale: f
     return cfg
 
 
+def _deployment_config(replan_window: int | None):
+    from deepgait_warp.config import validate
+    from deepgait_warp.deployment.config import DeploymentConfig
+
+    cfg = DeploymentConfig()
+    if replan_window is None:
+        return cfg
+    if replan_window > 50:
+        raise UserInputError(f"--replan-window: {replan_window} is out of range; expected 1 to 50 control steps")
+    cfg = DeploymentConfig(replan_window_steps=replan_window)
+    validate(cfg, "deployment")
+    return cfg
+
+
 def _writable(path: str | None, suffixes: str | tuple[str, ...], flag: str) -> Path | None:
     """The output file of ``flag``, checked before any work: its suffix and that its folder can take it."""
     if path is None:
@@ -110,7 +127,7 @@ def _writable(path: str | None, suffixes: str | tuple[str, ...], flag: str) -> P
 
 
 # Options the table sets itself (deployment/table.py), with their defaults.
-_SET_BY_TABLE = {"planner": "policy", "planner_policy": None, "controller": "planned_base", "controller_policy": None,
+_SET_BY_TABLE = {"replan_window": None, "planner": "policy", "planner_policy": None, "controller": "planned_base", "controller_policy": None,
                  "payload_kg": 0.0, "shank_scale": 1.0, "friction_cone": FRICTION_CONE, "record": None,
                  "trajectory": None}
 
@@ -160,6 +177,7 @@ def cmd_run(args) -> int:
     if "policy" in controllers and args.controller_policy is None:
         raise UserInputError("--controller policy: needs --controller-policy FILE")
     ccfg = _controller_config(args.payload_kg, args.torque_limit_nm, args.shank_scale, args.friction_cone)
+    deploy_cfg = _deployment_config(args.replan_window)
     out_dir = Path(args.out) if args.out else None
     if out_dir is not None and out_dir.exists() and not out_dir.is_dir():
         raise UserInputError(f"--out: {str(out_dir)!r} is a file; expected a folder")
@@ -185,7 +203,7 @@ def cmd_run(args) -> int:
         section = args.section if args.section else args.sections
         result = evaluate_deployment(planner, args.terrain, section, args.episodes, args.seed, planners=planners,
                                      controllers=controllers, controller_policy=controller_policy,
-                                     controller_cfg=ccfg, recorders=recorders)
+                                     controller_cfg=ccfg, deploy_cfg=deploy_cfg, recorders=recorders)
     attached = result.pop("recorders")
     written = []
     for recorder in attached:

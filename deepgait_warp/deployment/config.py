@@ -41,6 +41,13 @@ class DeploymentConfig:
     # robot is tracking that plan, a few centimetres off it (on a flight of stairs a median 4.5 cm
     # ahead at a phase switch; docs/deployment.md, "Attitude on a flight"); 0: measured phase only.
     reference_tolerance_m: float = field(default=0.10, metadata=bounds(0.0, 0.5))
+    # Replans are batched over this many control steps: a robot entering a phase is measured then
+    # (the planner's and the LP's view of it is that instant's), and the robots that entered a phase
+    # within the window are planned together, at the latest this many steps minus one later, or
+    # sooner where a robot's phase would end first (the planner's network and the LP cost per call,
+    # not per robot; docs/deployment.md, "Timing"); 1: every robot is planned in the step its phase
+    # begins.
+    replan_window_steps: int = field(default=4, metadata=bounds(1, 50))
     # This many rejections in a row (no candidate feasible) end the episode as infeasible.
     max_rejections: int = field(default=3, metadata=bounds(1, 100))
     # Wall-clock limit of an episode, per phase of the budget (phases last at most 2 s by default).

@@ -196,6 +196,8 @@ def format_table(result: dict) -> str:
              f"{result['seed']} ({held}), torque limit {result['joint_torque_limit_nm']:g} N m"
              + (f", {result['friction_cone']} friction cones (impratio {result['impratio']:g})"
                 if result.get("friction_cone") else "")
+             + (f", replans batched over {result['deployment']['replan_window_steps']} control steps"
+                if "replan_window_steps" in result.get("deployment", {}) else "")
              + (f", base mass {result['base_mass_kg']:g} kg" if result.get("base_mass_kg") else "")
              + (f", shank {result['shank_length_m']:.3f} m" if result.get("shank_length_m") else "")
              + (f"; planner {Path(result['planner_policy']).name}" if result.get("planner_policy") else ""),

@@ -109,6 +109,13 @@ class Hierarchy:
         # body other than a foot touched the terrain.
         self.fall_cause = torch.full((n,), -1, dtype=torch.long, device=self.device)
         self.replan_calls = 0
+        self.steps_taken = 0
+        # Robots waiting for their next phase (config.replan_window_steps): the step they entered
+        # their newest phase at (-1: none waiting), and that phase as measured then (raw, and timed
+        # at that instant, ``_timed``).
+        self.waiting_since = torch.full((n,), -1, dtype=torch.long, device=self.device)
+        self._measured_at_switch: PhaseBatch | None = None
+        self._timed_at_switch: PhaseBatch | None = None
         self.clock_s = 0.0                                 # time since the episodes started
         # The deployment's plan: slot 0 the current phase, one slot per phase of the budget, a held
         # stance after the last written one.
@@ -160,6 +167,8 @@ class Hierarchy:
         env.counting.fill_(1)
         env.reset_metrics()
         self.obs = env.get_observations()
+        self._measured_at_switch = measured_phase(env.state, ids, self.planned, self.foot_radius_m)
+        self._timed_at_switch = self._timed(self._measured_at_switch, ids)
 
     # -- the loop ----------------------------------------------------------------------------
     @property
@@ -172,14 +181,17 @@ class Hierarchy:
         return self.phases_used + 1
 
     def step(self) -> None:
-        """One control step (10 ms) of every robot: replan where a phase begins, then the controller."""
+        """One control step (10 ms) of every robot: measure the robots whose phase begins, plan the
+        waiting ones when one of them is due (``_plan_waiting``), then the controller."""
         env = self.env
         idx, _, _, _ = env.plan.query(env.time_s)
-        need = self.active & (idx >= self.written - 1)
-        if bool(need.any()):
-            self._replan(need.nonzero().squeeze(1))
+        entered = self.active & (idx >= self.written - 1) & (self.waiting_since < 0)
+        if bool(entered.any()):
+            self._measure_at_switch(entered.nonzero().squeeze(1))
+        self._plan_waiting()
         self.obs, _, dones, extras = env.step(self.act(self.obs))
         self.clock_s += env.dt
+        self.steps_taken += 1
         fell = self.active & dones & ~extras["time_outs"]
         self.fall_cause[fell] = torch.where(extras["tipped_over"][fell], TIPPED_OVER, BODY_CONTACT)
         self._finish(fell, FELL)
@@ -286,8 +298,35 @@ class Hierarchy:
                           velocity=torch.zeros_like(now.velocity), feet=now.feet, contacts=four,
                           t_elapsed=half, t_switch=half)
 
+    def _measure_at_switch(self, rows: torch.Tensor) -> None:
+        """Robots ``rows`` have just entered their newest plan phase: they wait for the next one,
+        measured as they are now."""
+        now = measured_phase(self.env.state, rows, self.planned.select(rows), self.foot_radius_m)
+        self._measured_at_switch.set_rows(rows, now)
+        self._timed_at_switch.set_rows(rows, self._timed(now, rows))
+        self.waiting_since[rows] = self.steps_taken
+
+    def _plan_waiting(self) -> None:
+        """Plan every waiting robot in one call when one has waited ``replan_window_steps`` - 1
+        steps or would leave its phase in this step (its next phase must be written before)."""
+        waiting = (self.waiting_since >= 0) & self.active
+        self.waiting_since[~self.active] = -1
+        if not bool(waiting.any()):
+            return
+        env = self.env
+        waited = self.steps_taken - self.waiting_since
+        plan = env.plan
+        k = (self.written - 1).clamp(min=0)
+        left_s = plan.phase_end[torch.arange(self.num_envs, device=self.device), k] - (env.time_s + plan.t0)
+        due = waiting & ((waited >= self.cfg.replan_window_steps - 1) | (left_s <= 1.5 * env.dt))
+        if bool(due.any()):
+            rows = waiting.nonzero().squeeze(1)
+            self.waiting_since[rows] = -1
+            self._replan(rows)
+
     def _replan(self, rows: torch.Tensor) -> None:
-        """Robots ``rows`` have just entered their newest plan phase k: plan phase k+1 (module doc)."""
+        """Robots ``rows`` entered their newest plan phase k (measured then, ``_measure_at_switch``):
+        plan phase k+1 (module doc)."""
         env, cfg, pcfg = self.env, self.cfg, self.planner_cfg
         self.replan_calls += 1
         over = self.phases_used[rows] >= self.max_phases
@@ -297,12 +336,12 @@ class Hierarchy:
             if rows.numel() == 0:
                 return
         planned = self.planned.select(rows)
-        now = measured_phase(env.state, rows, planned, self.foot_radius_m)
+        now = self._measured_at_switch.select(rows)
         heightmap = self.view.heightmaps(now.position, now.yaw)
         state = state_vector(now, self.goal[rows], self.phases_used[rows], self.max_phases, pcfg.goal_distance_clip_m)
         actions = self.planner_policy(build_observations(heightmap, state, pcfg.heightmap_clip_m))
         proposal, _ = decode_actions(actions.to(self.device).float(), now, self.view.height_at, pcfg.action)
-        timed = self._timed(now, rows)
+        timed = self._timed_at_switch.select(rows)
         accepted = self.transition(timed, proposal) == FEASIBLE
         if cfg.reference_tolerance_m > 0.0 and not bool(accepted.all()):
             accepted = self._check_on_reference(planned, timed, proposal, accepted, rows)

@@ -15,6 +15,7 @@ dimension N, instants K.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import torch
@@ -23,9 +24,14 @@ DEGREE = 4
 FREE_INDEX = 2
 
 
+@functools.lru_cache(maxsize=64)
+def _binomials(n: int, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    return torch.tensor([math.comb(n, k) for k in range(n + 1)], dtype=dtype, device=device)
+
+
 def bernstein(n: int, s: torch.Tensor) -> torch.Tensor:
     """(..., n+1) Bernstein basis of degree n at s (...)."""
-    binom = torch.tensor([math.comb(n, k) for k in range(n + 1)], dtype=s.dtype, device=s.device)
+    binom = _binomials(n, s.dtype, s.device)
     s = s[..., None]
     ones = torch.ones_like(s)
     # s^i and (1 − s)^(n − i) as running products, cheaper than a tensor power per call
@@ -77,12 +83,14 @@ def evaluate(points: torch.Tensor, free_point: torch.Tensor, duration_s: torch.T
     return a[..., None] * free_point[:, None] + b, add[..., None] * free_point[:, None] + bdd
 
 
+@functools.lru_cache(maxsize=16)
 def bernstein_fit_matrix(n: int, dtype=torch.float64) -> torch.Tensor:
     """(n+1, n+1) M such that control points = M @ values at n+1 evenly spaced nodes in [0, 1].
 
     Used in continuous mode: a polynomial piece of degree n (the wrench is degree 6) is
     sampled at n+1 nodes and turned into its Bézier control points; the map is linear, so
-    it applies to the affine-in-x coefficients directly.
+    it applies to the affine-in-x coefficients directly. Cached: the same tensor for every call
+    (read it, do not write it).
     """
     nodes = torch.linspace(0.0, 1.0, n + 1, dtype=dtype)
     return torch.linalg.inv(bernstein(n, nodes))
