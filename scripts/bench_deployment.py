@@ -1,7 +1,7 @@
 """Benchmark GP -> GC -> PD against the bare controller environment (same run, interleaved).
 
     python scripts/bench_deployment.py [--num-envs 64] [--steps 600] [--terrain flat_world]
-                                       [--replan-window STEPS ...] [--json]
+                                       [--replan-window STEPS ...] [--implementation warp torch] [--json]
 
 Times, step by step in turn so that load from other processes hits all alike:
 
@@ -13,7 +13,9 @@ Times, step by step in turn so that load from other processes hits all alike:
 - the planner share of the hierarchy step (its replans) is reported apart.
 
 ``--replan-window`` (``DeploymentConfig.replan_window_steps``, default the config's) takes one or
-more windows; each is a row of its own, against its own bare environment.
+more windows, ``--implementation`` the model-based controller's step as its Warp kernel (default)
+or its torch reference (``ModelBasedConfig.implementation``); each combination is a row of its own,
+against its own bare environment.
 
 Goal (issue 15): the hierarchy steps at >= 50 % of the bare environment's rate. Robots whose
 episode ended keep standing in the hierarchy (it steps all N), so the rate stays comparable.
@@ -30,9 +32,13 @@ import time
 import torch
 
 from deepgait_warp.cli_output import quiet_stdout
+from deepgait_warp.cli_types import int_at_least
 
 
-def run(num_envs: int, steps: int, terrain: str, replan_window: int | None = None, seed: int = 7) -> dict:
+def run(num_envs: int, steps: int, terrain: str, replan_window: int | None = None, implementation: str = "warp",
+        seed: int = 7) -> dict:
+    import dataclasses
+
     from deepgait_warp.controller.config import ControllerEnvConfig
     from deepgait_warp.controller.env import ControllerEnv
     from deepgait_warp.deployment.config import DeploymentConfig
@@ -47,7 +53,9 @@ def run(num_envs: int, steps: int, terrain: str, replan_window: int | None = Non
     cfg = env_config_for(policy.meta, terrain, num_envs, seed)
     penv = PlannerEnv(cfg)
     deploy = DeploymentConfig() if replan_window is None else DeploymentConfig(replan_window_steps=replan_window)
-    hierarchy = Hierarchy(policy, PlannedBaseController(), cfg, penv.view, penv.transition, penv.phase.clone(),
+    controller = PlannedBaseController()
+    controller.cfg = dataclasses.replace(controller.cfg, implementation=implementation)
+    hierarchy = Hierarchy(policy, controller, cfg, penv.view, penv.transition, penv.phase.clone(),
                           penv.goal.clone(), cfg.episode.max_phases, cfg=deploy, seed=seed)
     bare = ControllerEnv(ControllerEnvConfig(num_envs=num_envs, terrain=terrain), seed=seed)
     zero = torch.zeros(num_envs, 12)
@@ -76,7 +84,7 @@ def run(num_envs: int, steps: int, terrain: str, replan_window: int | None = Non
             hier_t.append(t2 - t1)
     b, h = statistics.median(bare_t), statistics.median(hier_t)
     return {"num_envs": num_envs, "terrain": terrain, "steps": steps,
-            "replan_window_steps": deploy.replan_window_steps,
+            "replan_window_steps": deploy.replan_window_steps, "controller_implementation": implementation,
             "bare_env_step_ms": b * 1e3, "hierarchy_step_ms": h * 1e3,
             "bare_env_step_mean_ms": 1e3 * sum(bare_t) / steps, "hierarchy_step_mean_ms": 1e3 * sum(hier_t) / steps,
             "rate_ratio_median": b / h, "rate_ratio_mean": sum(bare_t) / sum(hier_t),
@@ -87,23 +95,27 @@ def run(num_envs: int, steps: int, terrain: str, replan_window: int | None = Non
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--num-envs", type=int, nargs="+", default=[64])
-    ap.add_argument("--steps", type=int, default=600)
+    ap.add_argument("--num-envs", type=int_at_least(1), nargs="+", default=[64])
+    ap.add_argument("--steps", type=int_at_least(1), default=600)
     ap.add_argument("--terrain", default="flat_world")
-    ap.add_argument("--replan-window", type=int, nargs="+", default=[None],
+    ap.add_argument("--replan-window", type=int_at_least(1), nargs="+", default=[None],
                     help="DeploymentConfig.replan_window_steps, one row each (default: the config's)")
+    ap.add_argument("--implementation", nargs="+", choices=("warp", "torch"), default=["warp"],
+                    help="the model-based controller's step: its Warp kernel or its torch reference, one row each")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     torch.set_num_threads(1)
     with quiet_stdout(args.json):
-        rows = [run(n, args.steps, args.terrain, w) for w in args.replan_window for n in args.num_envs]
+        rows = [run(n, args.steps, args.terrain, w, impl)
+                for impl in args.implementation for w in args.replan_window for n in args.num_envs]
     if args.json:
         print(json.dumps({"machine": platform.processor() or platform.machine(), "rows": rows}, indent=2))
         return
-    print(f"{'N':>5} {'window':>6} {'bare ms':>8} {'hierarchy ms':>13} {'rate ratio':>11} {'(means)':>8} {'planner share':>14} "
+    print(f"{'N':>5} {'step':>6} {'window':>6} {'bare ms':>8} {'hierarchy ms':>13} {'rate ratio':>11} {'(means)':>8} {'planner share':>14} "
           f"{'replans/step':>13}")
     for r in rows:
-        print(f"{r['num_envs']:>5} {r['replan_window_steps']:>6} {r['bare_env_step_ms']:>8.2f} {r['hierarchy_step_ms']:>13.2f} "
+        print(f"{r['num_envs']:>5} {r['controller_implementation']:>6} {r['replan_window_steps']:>6} "
+              f"{r['bare_env_step_ms']:>8.2f} {r['hierarchy_step_ms']:>13.2f} "
               f"{r['rate_ratio_median']:>11.2f} {r['rate_ratio_mean']:>8.2f} "
               f"{100 * r['planner_share_of_hierarchy']:>13.1f}% {r['replan_calls_per_step']:>13.2f}")
 

@@ -144,3 +144,61 @@ def test_a_swing_foot_that_lands_early_is_held_where_it_touched():
     assert torch.equal(held[91], held[110]) and not torch.allclose(driven[91], driven[110])   # held until 1.2 s
     assert torch.allclose(held[80], driven[80])                        # identical until the early touchdown
     assert not torch.equal(held[135], held[110])                       # stance from 1.2 s: the hold has ended
+
+
+class TwinController:
+    """The torch reference and the Warp kernel of one controller kind, bound to the same env: the
+    env walks on the reference's targets, each step both compute theirs from the same state."""
+
+    def __init__(self, make):
+        import dataclasses
+
+        self.ref, self.kernel = make(), make()
+        self.ref.cfg = dataclasses.replace(self.ref.cfg, implementation="torch")
+        self.kernel.cfg = dataclasses.replace(self.kernel.cfg, implementation="warp")
+        self.worst_rad = 0.0
+        self.steps = 0
+
+    def for_env(self, env):
+        bound = TwinController.__new__(TwinController)
+        bound.ref, bound.kernel = self.ref.for_env(env), self.kernel.for_env(env)
+        bound.env, bound.worst_rad, bound.steps = env, 0.0, 0
+        if hasattr(bound.ref, "set_phase_base"):
+            def set_phase_base(*args):
+                bound.ref.set_phase_base(*args)
+                bound.kernel.set_phase_base(*args)
+            bound.set_phase_base = set_phase_base
+        return bound
+
+    def __call__(self, obs=None):
+        q_ref, q_kernel = self.ref.joint_targets(), self.kernel.joint_targets()
+        self.worst_rad = max(self.worst_rad, float((q_ref - q_kernel).abs().max()))
+        self.steps += 1
+        return (q_ref - self.env.default_joint_pos) / self.env.cfg.action_scale
+
+
+@pytest.mark.parametrize("options", [
+    {},
+    {"early_touchdown_from_swing_share": 0.5, "swing_profile": "box", "swing_horizontal_share": 0.7,
+     "stance_blend_s": 0.0, "base_height_offset_m": 0.03, "attitude_correction": 0.2, "press_from_swing_share": 0.5},
+])
+def test_the_kernel_computes_the_torch_reference_on_walking_robots(options):
+    """The Warp kernel (model_based_kernel.py) and the torch reference give the same joint targets,
+    step after step, while robots crawl over Random-Stairs (swings, touchdowns, early landings)."""
+    import dataclasses
+
+    from deepgait_warp.controller.model_based import ModelBasedConfig
+
+    cfg = ControllerEnvConfig(num_envs=6, terrain="random_stairs", episode_length_s=3.0, plan=plan_presets()["slow_crawl"])
+    cfg = dataclasses.replace(cfg, reset=dataclasses.replace(cfg.reset, shank_length_m=0.36))
+    env = ControllerEnv(cfg, seed=4)
+    twin = TwinController(lambda: ModelBasedController(ModelBasedConfig(**options))).for_env(env)
+    obs = env.get_observations()
+    lifted = torch.zeros(6, 4, dtype=torch.bool)
+    for _ in range(150):
+        obs, _, _, _ = env.step(twin(obs))
+        lifted |= ~twin.ref.closed_before
+    assert bool(lifted.any(1).all())                                    # every robot swung a foot
+    assert twin.worst_rad < 1e-4
+    assert torch.equal(twin.ref.anchored, twin.kernel.anchored) and torch.equal(twin.ref.landed_early, twin.kernel.landed_early)
+    torch.testing.assert_close(twin.ref.anchor, twin.kernel.anchor)

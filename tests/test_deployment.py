@@ -240,6 +240,8 @@ def test_planner_and_controller_meet_only_in_deployment():
     (["--table", "--terrain", "moon"], "--terrain: 'moon' is not a terrain"),
     (["--table", "--section", "flat"], "--section: not allowed with argument --table"),
     (["--table", "--friction-cone", "pyramidal"], "--table: --friction-cone cannot be combined with it"),
+    (["--replan-window", "0"], "--replan-window: 0 is out of range"),
+    (["--replan-window", "51"], "--replan-window: 51 is out of range; expected 1 to 50"),
 ])
 def test_run_rejects_bad_input_in_one_line(argv, message, capsys):
     assert main(["run", *argv]) == 2
@@ -346,3 +348,67 @@ def test_the_deployed_hierarchy_crosses_temple_ascents_bridge(capsys):
     row = result["rows"][0]
     assert Path(result["planner_policy"]).name == "planner_random_stairs.pt"
     assert row["esr"] >= 5 / 8, row
+
+
+def test_the_planned_base_kernel_computes_the_torch_reference_in_deployment():
+    from test_controller_model_based import TwinController
+
+    from deepgait_warp.controller.planned_base import PlannedBaseController
+
+    h = _hierarchy(n=4, max_phases=10, controller=TwinController(PlannedBaseController))
+    for _ in range(200):
+        h.step()
+    assert (h.phases_used >= 2).all() and h.act.steps >= 200
+    assert h.act.worst_rad < 1e-4
+
+
+def _record_waits(h):
+    """Wrap ``h._replan``: per call, the steps each planned robot waited since it entered its phase."""
+    waits = []
+    replan = h._replan
+
+    def recording(rows):
+        waits.append((h.steps_taken - h._switch_step[rows]).tolist())
+        replan(rows)
+
+    h._replan = recording
+    measure = h._measure_at_switch
+    h._switch_step = torch.full((h.num_envs,), -1, dtype=torch.long)
+
+    def measuring(rows):
+        h._switch_step[rows] = h.steps_taken
+        measure(rows)
+
+    h._measure_at_switch = measuring
+    return waits
+
+
+@pytest.mark.parametrize("window", [1, 4])
+def test_replans_are_batched_over_the_window_from_each_robots_switch_instant(window):
+    from deepgait_warp.deployment.config import DeploymentConfig
+
+    h = _hierarchy(n=8, max_phases=12)
+    h.cfg = DeploymentConfig(replan_window_steps=window)
+    waits = _record_waits(h)
+    for _ in range(300):
+        h.step()
+    flat = [w for call in waits for w in call]
+    assert len(flat) >= 16 and max(flat) <= window - 1 and min(flat) >= 0
+    if window > 1:
+        assert any(len(call) >= 2 for call in waits)                    # robots planned together
+        assert len(waits) < len(flat)
+
+
+def test_a_robot_whose_phase_ends_within_the_window_is_planned_before_it_ends():
+    """With the longest window, phases end before it does: each robot's next phase is still written
+    before its current one ends, so no active robot ever walks into the held stance."""
+    from deepgait_warp.deployment.config import DeploymentConfig
+
+    h = _hierarchy(n=8, max_phases=12)
+    h.cfg = DeploymentConfig(replan_window_steps=50)
+    waits = _record_waits(h)
+    for _ in range(300):
+        h.step()
+        idx, _, _, _ = h.env.plan.query(h.env.time_s)
+        assert not bool((h.active & (idx > h.written - 1)).any())
+    assert sum(len(call) for call in waits) >= 16

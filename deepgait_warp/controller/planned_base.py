@@ -19,7 +19,10 @@ less than the base tracking error, and robots that followed its base alone tippe
 triangle's edge during hind-leg swings. Swing and stance feet, the IK and the PD are those of
 ``controller.model_based``; a swing reaches its foothold's xy by 80 % of its time and then only
 descends (``swing_horizontal_share`` 0.8), so that a foot stepping down clears the step's edge
-instead of catching it and pushing the robot over.
+instead of catching it and pushing the robot over. Stance and landing targets lie on the foothold
+(``press_m`` 0), not pressed below it: under the hard elliptic friction the pressed stance legs
+loaded the front feet on the treads' edges sideways until they rolled off (docs/deployment.md,
+"Stance press and support pull on the way down").
 """
 
 from __future__ import annotations
@@ -34,10 +37,10 @@ class PlannedBaseController(ModelBasedController):
     (N,P,3) (roll, pitch, yaw) reached at plan times ``ref_time_s`` (N,P) (+inf for phases not
     planned yet); the deployment fills them as it writes phases."""
 
-    def __init__(self, cfg: ModelBasedConfig | None = None, support_weight: float = 0.3, lead_s: float = 0.15,
+    def __init__(self, cfg: ModelBasedConfig | None = None, support_weight: float = 0.45, lead_s: float = 0.15,
                  follow_planned_attitude: bool = True):
         super().__init__(cfg or ModelBasedConfig(support_shift=1.0, press_from_swing_share=0.9,
-                                                 swing_horizontal_share=0.8))
+                                                 swing_horizontal_share=0.8, press_m=0.0))
         self.support_weight = float(support_weight)
         self.lead_s = float(lead_s)
         self.follow_planned_attitude = bool(follow_planned_attitude)

@@ -2,7 +2,9 @@
 state, the transition LP checks them, the gait controller tracks them over the joint PD.
 
 Timing, for every robot on its own clock (all robots batched; the planner and the LP run only for
-the robots that switch phase in a control step):
+robots that have switched phase, batched over ``replan_window_steps`` control steps: a robot is
+measured in the step it enters a phase and planned with the others that entered within the window,
+before its phase ends; docs/deployment.md, "Timing"):
 
 1. **start**: the robot is spawned on the episode's start footholds (the planner's initial phase,
    the joints by inverse kinematics) and stands ``settle_s`` on them;
