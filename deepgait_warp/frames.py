@@ -74,14 +74,14 @@ def world_to_base(rot_w: torch.Tensor, vec_w: torch.Tensor) -> torch.Tensor:
     """World-frame vectors (N,3) or (N,K,3) in the base frame: rot_w^T v."""
     if vec_w.dim() == 2:
         return (rot_w * vec_w.unsqueeze(-1)).sum(dim=-2)
-    return torch.einsum("nji,nkj->nki", rot_w, vec_w)
+    return torch.matmul(vec_w, rot_w)  # each row v^T R = (R^T v)^T
 
 
 def base_to_world(rot_w: torch.Tensor, vec_b: torch.Tensor) -> torch.Tensor:
     """Base-frame vectors (N,3) or (N,K,3) in the world frame: rot_w v."""
     if vec_b.dim() == 2:
         return (rot_w * vec_b.unsqueeze(-2)).sum(dim=-1)
-    return torch.einsum("nij,nkj->nki", rot_w, vec_b)
+    return torch.matmul(vec_b, rot_w.transpose(-1, -2))
 
 
 def rotate_xy_by_yaw(xy: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:

@@ -41,12 +41,12 @@ def _swap(measured, planned, name: str):
 
 
 def log_rejections(log: list[dict]):
-    """Wraps ``Hierarchy._check_on_reference`` (called with the measured verdicts of each replan)
-    so that every refused proposal lands in ``log``; returns the original to restore."""
-    original = Hierarchy._check_on_reference
+    """Wraps ``Hierarchy._check`` (the LP check of each replan's proposals) so that every proposal
+    refused from the measured phase lands in ``log``; returns the original to restore."""
+    original = Hierarchy._check
 
-    def check(self, planned, timed, proposal, accepted, rows):
-        refused = (~accepted).nonzero().squeeze(1)
+    def check(self, planned, timed, proposal, rows):
+        refused = (self.transition(timed, proposal) != FEASIBLE).nonzero().squeeze(1)
         if refused.numel() > 0:
             p, m, q = planned.select(refused), timed.select(refused), proposal.select(refused)
             on_plan = dataclasses.replace(p, t_elapsed=m.t_elapsed, t_switch=m.t_switch)
@@ -61,9 +61,9 @@ def log_rejections(log: list[dict]):
                             "dx_m": float(offset_h[j, 0]), "dy_m": float(offset_h[j, 1]), "dz_m": float(offset[j, 2]),
                             "planned_pitch_deg": float(p.euler[j, 1]) * 57.2958,
                             "measured_pitch_deg": float(m.euler[j, 1]) * 57.2958})
-        return original(self, planned, timed, proposal, accepted, rows)
+        return original(self, planned, timed, proposal, rows)
 
-    Hierarchy._check_on_reference = check
+    Hierarchy._check = check
     return original
 
 
@@ -88,7 +88,7 @@ def main() -> None:
     except UserInputError as exc:
         ap.exit(2, f"{ap.prog}: error: {exc}\n")
     finally:
-        Hierarchy._check_on_reference = original
+        Hierarchy._check = original
     print(f"{args.terrain} {args.section} seed {args.seed}: ESR {100 * row['esr']:.1f} %, fell "
           f"{100 * row['fell_rate']:.1f} %, infeasible {100 * row['infeasible_rate']:.1f} %, time-out "
           f"{100 * row['time_out_rate']:.1f} %; {len(log)} proposals refused from the measured phase")

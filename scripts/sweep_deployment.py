@@ -79,8 +79,8 @@ def run_setting(setting: dict[str, dict], terrain: str, section_name: str, episo
     else:
         (section,) = select_sections(terr, section_name)
         budget = phase_budget(section, ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)
-    mb = ModelBasedConfig(**{"support_shift": 1.0, "press_from_swing_share": 0.9, "swing_horizontal_share": 0.8,
-                             **setting["model_based"]})
+    # Settings change the planned-base controller's own defaults, those `deepgait run` deploys.
+    mb = dataclasses.replace(PlannedBaseController().cfg, **setting["model_based"])
     controller = PlannedBaseController(mb, **setting["controller"])
     ccfg = ControllerEnvConfig()
     if setting["sim"]:

@@ -50,7 +50,8 @@ def test_rescan_moves_only_the_touchdowns_that_lay_in_the_rewritten_phases():
     assert tracker.pointer[0].tolist() == [2, 4, 0, 6]
 
 
-def _hierarchy(n=2, goal_at_start=False, transition=None, max_phases=8, seed=3, controller=None):
+def _hierarchy(n=2, goal_at_start=False, transition=None, max_phases=8, seed=3, controller=None, deploy_cfg=None,
+               start_t_switch=None):
     from deepgait_warp.deployment.hierarchy import Hierarchy
     from deepgait_warp.controller.planned_base import PlannedBaseController
     from deepgait_warp.planner.env import PlannerEnv
@@ -64,8 +65,10 @@ def _hierarchy(n=2, goal_at_start=False, transition=None, max_phases=8, seed=3, 
     start, goal = penv.phase.clone(), penv.goal.clone()
     if goal_at_start:
         goal = start.position.clone()
+    if start_t_switch is not None:
+        start.t_switch = torch.as_tensor(start_t_switch, dtype=start.t_switch.dtype)
     return Hierarchy(policy, controller or PlannedBaseController(), cfg, penv.view, transition or penv.transition,
-                     start, goal, max_phases, seed=seed)
+                     start, goal, max_phases, cfg=deploy_cfg, seed=seed)
 
 
 def test_a_zero_residual_over_the_planned_base_walks_like_the_planned_base_controller():
@@ -84,6 +87,33 @@ def test_a_zero_residual_over_the_planned_base_walks_like_the_planned_base_contr
     assert (plain.phases_used >= 1).all()
     assert torch.allclose(plain.env.state.base_pos_w, residual.env.state.base_pos_w, atol=1e-5)
     assert torch.equal(plain.phases_used, residual.phases_used)
+
+
+def test_a_short_start_phase_is_stretched_to_the_minimum_start_stance():
+    """Phase 0 lasts at least start_stance_min_s after the settle (its t_switch raised to it), a
+    longer one keeps its own; 0 keeps every start phase as drawn."""
+    from deepgait_warp.deployment.config import DeploymentConfig
+
+    drawn = [0.25, 0.9]
+    h = _hierarchy(deploy_cfg=DeploymentConfig(start_stance_min_s=0.6), start_t_switch=drawn)
+    assert h.planned.t_switch.tolist() == pytest.approx([0.6, 0.9])
+    assert (h.env.plan.durations[:, 0] - h.env.plan.t0).tolist() == pytest.approx([0.6, 0.9], abs=1e-6)
+    plain = _hierarchy(deploy_cfg=DeploymentConfig(start_stance_min_s=0.0), start_t_switch=drawn)
+    assert plain.planned.t_switch.tolist() == pytest.approx(drawn)
+
+
+def test_phase_batches_concatenate_in_order_and_in_the_first_ones_dtypes():
+    from deepgait_warp.planner.state import PhaseBatch
+
+    def batch(n, value, dtype):
+        return PhaseBatch(euler=torch.full((n, 3), value, dtype=dtype), position=torch.full((n, 3), value, dtype=dtype),
+                          velocity=torch.zeros(n, 3, dtype=dtype), feet=torch.zeros(n, 4, 3, dtype=dtype),
+                          contacts=torch.ones(n, 4, dtype=torch.bool), t_elapsed=torch.zeros(n, dtype=dtype),
+                          t_switch=torch.full((n,), value, dtype=dtype))
+
+    both = PhaseBatch.cat([batch(2, 1.0, torch.float32), batch(3, 2.0, torch.float64)])
+    assert both.num == 5 and both.position.dtype == torch.float32
+    assert both.t_switch.tolist() == [1.0, 1.0, 2.0, 2.0, 2.0]
 
 
 def test_a_goal_at_the_start_is_reached_at_once_without_a_fall():
@@ -172,10 +202,12 @@ def test_a_proposal_rejected_from_the_measured_phase_is_checked_on_the_plan_near
     measured = dataclasses.replace(planned.clone(), position=planned.position + torch.stack(
         [offset, torch.zeros(3), torch.zeros(3)], 1).to(planned.position))
     rows = torch.arange(3)
-    accepted = h.transition(measured, planned) == FEASIBLE
-    assert not bool(accepted.any())
-    accepted = h._check_on_reference(planned, measured, planned, accepted, rows)
+    assert not bool((h.transition(measured, planned) == FEASIBLE).any())
+    accepted = h._check(planned, measured, planned, rows)
     assert accepted.tolist() == [True, True, False]
+    assert h.reference_accepts.tolist() == [1, 1, 0]
+    # Feasible from the measured phase: accepted, not counted as taken on the plan.
+    assert h._check(planned, planned.clone(), planned, rows).tolist() == [True, True, True]
     assert h.reference_accepts.tolist() == [1, 1, 0]
 
 

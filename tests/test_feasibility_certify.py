@@ -114,8 +114,9 @@ def test_the_batch_split_over_workers_gives_the_verdicts_of_one_pass(mode):
 
     n = 2 * check.CHUNK_MIN_CASES + 17
     prev, nxt = random_crawl_steps(n, seed=47)
-    one = check_transitions(prev, nxt, 0.7, FeasibilityConfig(mode=mode, num_threads=1))
-    split = check_transitions(prev, nxt, 0.7, FeasibilityConfig(mode=mode, num_threads=2))
+    # every chunk screened (screen_min_cases 1), so that the counts do not depend on the chunks' sizes
+    one = check_transitions(prev, nxt, 0.7, FeasibilityConfig(mode=mode, num_threads=1, screen_min_cases=1))
+    split = check_transitions(prev, nxt, 0.7, FeasibilityConfig(mode=mode, num_threads=2, screen_min_cases=1))
     assert split.status.tolist() == one.status.tolist()
     assert 0 < one.counts["infeasible"] and 0 < one.counts["feasible"]
     torch.testing.assert_close(split.com_control_point, one.com_control_point, equal_nan=True)

@@ -151,6 +151,10 @@ class PhasePlan:
         """(N,) plan time covered after the environment clock's zero."""
         return self.durations.sum(1) - self.t0
 
+    def phase_index(self, t: torch.Tensor) -> torch.Tensor:
+        """(N,) the phase holding time t (N,) (the index of ``query``)."""
+        return (self.phase_end <= (t + self.t0).unsqueeze(1)).sum(1).clamp(max=self.num_phases - 1)
+
     def query(self, t: torch.Tensor):
         """Phase index (N,), targets (N,4,3), target contacts (N,4) bool, eta (N,) at time t (N,)."""
         tp = t + self.t0

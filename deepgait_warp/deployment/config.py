@@ -26,6 +26,11 @@ class DeploymentConfig:
     # Before the first plan, the robots stand this long on their start footholds (they are
     # spawned slightly above them and drop); the planner then observes the settled state.
     settle_s: float = field(default=0.5, metadata=bounds(0.0, 5.0))
+    # The start phase (an all-feet stance, phase 0) lasts at least this long after the settle, its
+    # t_switch raised to it where the episode's start drew less: the first lift needs the base
+    # moved over the remaining three feet from the centred stand (docs/deployment.md, "The first
+    # step"); 0: the start phase's own t_switch.
+    start_stance_min_s: float = field(default=0.6, metadata=bounds(0.0, 2.0))
     # Spawn height of the lowest foot above its foothold.
     spawn_clearance_m: float = field(default=0.02, metadata=bounds(0.0, 0.2))
     # A rejected proposal is replaced by an all-feet stance of this duration on the measured feet

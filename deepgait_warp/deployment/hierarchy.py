@@ -9,7 +9,8 @@ before its phase ends; docs/deployment.md, "Timing"):
 1. **start**: the robot is spawned on the episode's start footholds (the planner's initial phase,
    the joints by inverse kinematics) and stands ``settle_s`` on them;
 2. **phase 0** is the start phase re-measured (below); the controller's clock starts at its
-   reference instant (its t_elapsed has passed), so it lasts its t_switch;
+   reference instant (its t_elapsed has passed), so it lasts its t_switch, at least
+   ``start_stance_min_s`` (the base shifts over the first support triangle from a centred stand);
 3. **at each switch into phase k** (the controller's plan clock crossing the end of phase k-1,
    and at the start for k = 0) the planner observes phase k *as measured*: the base pose and
    velocity from the simulator, every foot where it actually is (contact point: foot-sphere
@@ -113,11 +114,11 @@ class Hierarchy:
         self.replan_calls = 0
         self.steps_taken = 0
         # Robots waiting for their next phase (config.replan_window_steps): the step they entered
-        # their newest phase at (-1: none waiting), and that phase as measured then (raw, and timed
-        # at that instant, ``_timed``).
+        # their newest phase at (-1: none waiting), that phase as measured then, and the
+        # controller clock (env.time_s) of that instant (``_timed`` times the phase from it).
         self.waiting_since = torch.full((n,), -1, dtype=torch.long, device=self.device)
         self._measured_at_switch: PhaseBatch | None = None
-        self._timed_at_switch: PhaseBatch | None = None
+        self._measured_at_s = torch.zeros(n, device=self.device)
         self.clock_s = 0.0                                 # time since the episodes started
         # The deployment's plan: slot 0 the current phase, one slot per phase of the budget, a held
         # stance after the last written one.
@@ -159,6 +160,7 @@ class Hierarchy:
         # Phase 0: the start phase as measured, the clock at its reference instant.
         state = env.state
         self.planned = measured_phase(state, ids, self.planned, self.foot_radius_m)
+        self.planned.t_switch = self.planned.t_switch.clamp(min=cfg.start_stance_min_s)
         feet0 = self.planned.feet.clone()
         feet0[..., 2] += self.foot_radius_m
         env.plan.write_from(ids, torch.zeros(n, dtype=torch.long, device=dev), feet0, self.planned.contacts,
@@ -170,7 +172,7 @@ class Hierarchy:
         env.reset_metrics()
         self.obs = env.get_observations()
         self._measured_at_switch = measured_phase(env.state, ids, self.planned, self.foot_radius_m)
-        self._timed_at_switch = self._timed(self._measured_at_switch, ids)
+        self._measured_at_s = env.time_s.clone()
 
     # -- the loop ----------------------------------------------------------------------------
     @property
@@ -186,8 +188,8 @@ class Hierarchy:
         """One control step (10 ms) of every robot: measure the robots whose phase begins, plan the
         waiting ones when one of them is due (``_plan_waiting``), then the controller."""
         env = self.env
-        idx, _, _, _ = env.plan.query(env.time_s)
-        entered = self.active & (idx >= self.written - 1) & (self.waiting_since < 0)
+        idx = env.plan.phase_index(env.time_s)
+        entered = self.active & (idx >= self.phases_used) & (self.waiting_since < 0)   # in the newest written phase
         if bool(entered.any()):
             self._measure_at_switch(entered.nonzero().squeeze(1))
         self._plan_waiting()
@@ -195,8 +197,9 @@ class Hierarchy:
         self.clock_s += env.dt
         self.steps_taken += 1
         fell = self.active & dones & ~extras["time_outs"]
-        self.fall_cause[fell] = torch.where(extras["tipped_over"][fell], TIPPED_OVER, BODY_CONTACT)
-        self._finish(fell, FELL)
+        if bool(fell.any()):
+            self.fall_cause[fell] = torch.where(extras["tipped_over"][fell], TIPPED_OVER, BODY_CONTACT)
+            self._finish(fell, FELL)
         dist = (env.state.base_pos_w[:, :2] - self.goal[:, :2]).norm(dim=1)
         self._finish(self.active & (dist <= self.planner_cfg.episode.success_radius_m), REACHED)
         self._finish(self.active & extras["time_outs"], TIME_OUT)
@@ -235,31 +238,37 @@ class Hierarchy:
         if hasattr(self.act, "set_phase_base"):
             self.act.set_phase_base(rows, slot, phase.position, phase.euler, ref_time_s)
 
-    def _timed(self, now: PhaseBatch, rows: torch.Tensor) -> PhaseBatch:
-        """``now`` with the timings of the instant it was measured at: t_elapsed the plan time since
-        the phase began, t_switch the plan time left in it (at a switch-in: 0 and the whole phase).
-        The LP checks the motion from this instant; the planner observes the timings it planned."""
-        plan, env = self.env.plan, self.env
-        k = self.written[rows] - 1
+    def _timed(self, now: PhaseBatch, rows: torch.Tensor, time_s: torch.Tensor) -> PhaseBatch:
+        """``now`` with the timings of the instant it was measured at (controller clock ``time_s``):
+        t_elapsed the plan time since the phase began, t_switch the plan time left in it (at a
+        switch-in: 0 and the whole phase). The LP checks the motion from this instant; the planner
+        observes the timings it planned."""
+        plan = self.env.plan
+        k = self.phases_used[rows]                      # the newest written phase
         end = plan.phase_end[rows, k]
-        t = env.time_s[rows] + plan.t0[rows]
+        t = time_s + plan.t0[rows]
         elapsed = (t - (end - plan.durations[rows, k])).clamp(min=0.0)
         return dataclasses.replace(now, t_elapsed=elapsed.to(now.t_elapsed.dtype),
                                    t_switch=(end - t).clamp(min=1e-3).to(now.t_switch.dtype))
 
-    def _check_on_reference(self, planned: PhaseBatch, timed: PhaseBatch, proposal: PhaseBatch,
-                            accepted: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
-        """Rejected rows whose measured base is within ``reference_tolerance_m`` of the planned one:
-        the proposal checked from the planned phase (timed as measured) instead; counted."""
-        near = (timed.position - planned.position.to(timed.position)).norm(dim=1) <= self.cfg.reference_tolerance_m
-        ask = (~accepted & near).nonzero().squeeze(1)
-        if ask.numel() == 0:
-            return accepted
-        reference = dataclasses.replace(planned.select(ask), t_elapsed=timed.t_elapsed[ask], t_switch=timed.t_switch[ask])
-        ok = self.transition(reference, proposal.select(ask)) == FEASIBLE
-        accepted = accepted.clone()
-        accepted[ask[ok]] = True
-        self.reference_accepts[rows[ask[ok]]] += 1
+    def _check(self, planned: PhaseBatch, timed: PhaseBatch, proposal: PhaseBatch, rows: torch.Tensor) -> torch.Tensor:
+        """(M,) bool: the LP accepts ``proposal`` from the measured phase (``timed``), or, for rows whose
+        measured base lies within ``reference_tolerance_m`` of the planned one, from the phase as
+        planned (timed as measured; counted in ``reference_accepts`` where only that one is
+        feasible). Both in one LP call: a call's cost is mostly its own, not its cases'."""
+        tol = self.cfg.reference_tolerance_m
+        if tol <= 0.0:
+            return self.transition(timed, proposal) == FEASIBLE
+        m = timed.num
+        near = ((timed.position - planned.position.to(timed.position)).norm(dim=1) <= tol).nonzero().squeeze(1)
+        reference = dataclasses.replace(planned.select(near), t_elapsed=timed.t_elapsed[near],
+                                        t_switch=timed.t_switch[near])
+        feasible = self.transition(PhaseBatch.cat([timed, reference]),
+                                   PhaseBatch.cat([proposal, proposal.select(near)])) == FEASIBLE
+        accepted = feasible[:m].clone()
+        rescued = near[feasible[m:] & ~accepted[near]]
+        accepted[rescued] = True
+        self.reference_accepts[rows[rescued]] += 1
         return accepted
 
     def _retry(self, now: PhaseBatch, timed: PhaseBatch, actions: torch.Tensor, proposal: PhaseBatch,
@@ -305,7 +314,7 @@ class Hierarchy:
         measured as they are now."""
         now = measured_phase(self.env.state, rows, self.planned.select(rows), self.foot_radius_m)
         self._measured_at_switch.set_rows(rows, now)
-        self._timed_at_switch.set_rows(rows, self._timed(now, rows))
+        self._measured_at_s[rows] = self.env.time_s[rows]
         self.waiting_since[rows] = self.steps_taken
 
     def _plan_waiting(self) -> None:
@@ -318,7 +327,7 @@ class Hierarchy:
         env = self.env
         waited = self.steps_taken - self.waiting_since
         plan = env.plan
-        k = (self.written - 1).clamp(min=0)
+        k = self.phases_used
         left_s = plan.phase_end[torch.arange(self.num_envs, device=self.device), k] - (env.time_s + plan.t0)
         due = waiting & ((waited >= self.cfg.replan_window_steps - 1) | (left_s <= 1.5 * env.dt))
         if bool(due.any()):
@@ -343,10 +352,8 @@ class Hierarchy:
         state = state_vector(now, self.goal[rows], self.phases_used[rows], self.max_phases, pcfg.goal_distance_clip_m)
         actions = self.planner_policy(build_observations(heightmap, state, pcfg.heightmap_clip_m))
         proposal, _ = decode_actions(actions.to(self.device).float(), now, self.view.height_at, pcfg.action)
-        timed = self._timed_at_switch.select(rows)
-        accepted = self.transition(timed, proposal) == FEASIBLE
-        if cfg.reference_tolerance_m > 0.0 and not bool(accepted.all()):
-            accepted = self._check_on_reference(planned, timed, proposal, accepted, rows)
+        timed = self._timed(now, rows, self._measured_at_s[rows])
+        accepted = self._check(planned, timed, proposal, rows)
         if cfg.retry_candidates > 0 and not bool(accepted.all()):
             accepted = self._retry(now, timed, actions.to(self.device).float(), proposal, accepted, rows)
 

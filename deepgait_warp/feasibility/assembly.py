@@ -63,7 +63,7 @@ class Transition:
 
 def com_of(phase: SupportPhase, offset_base_m) -> torch.Tensor:
     off = torch.as_tensor(offset_base_m, dtype=phase.base_position.dtype)
-    return phase.base_position + torch.einsum("nij,j->ni", phase.base_rotation, off)
+    return phase.base_position + torch.matmul(phase.base_rotation, off)
 
 
 def make_transition(prev: SupportPhase, nxt: SupportPhase, mu: torch.Tensor, cfg: FeasibilityConfig) -> Transition:
@@ -129,7 +129,8 @@ def _piece_nodes(tr: Transition, degree: int):
 def constraint_points(tr: Transition, cfg: FeasibilityConfig):
     """Where each constraint family is imposed, as affine terms and stance labels.
 
-    Returns (wrench W, w0, wrench stance (K,)), (kin α, β, kin stance (Kk,)), (acc α̈, β̈).
+    Returns (wrench W, w0, wrench stance (K,)), (kin α, β, kin stance (Kk,)), (acc α̈, β̈) (None
+    without an acceleration bound).
     Discrete: samples; continuous: Bézier control points of each piece (convex hull).
     """
     N = tr.duration_s.shape[0]
@@ -155,7 +156,8 @@ def constraint_points(tr: Transition, cfg: FeasibilityConfig):
     def control(values: torch.Tensor, degree: int) -> torch.Tensor:
         # values (N,2,degree+1,...) at even nodes -> control points, same shape
         M = bezier.bernstein_fit_matrix(degree, values.dtype)
-        return torch.einsum("ij,npj...->npi...", M, values)
+        flat = values.reshape(*values.shape[:3], -1)
+        return torch.matmul(M, flat).reshape(values.shape)
 
     s_w = _piece_nodes(tr, 6).reshape(N, -1)
     W, w0 = wrench_affine(tr, s_w)
@@ -172,6 +174,8 @@ def constraint_points(tr: Transition, cfg: FeasibilityConfig):
     beta = control(beta.reshape(N, 2, 5, 3), 4).reshape(N, -1, 3)
     kin = (alpha, beta, [OLD] * 5 + [NEW] * 5)
 
+    if cfg.acc_bound_m_s2 <= 0:  # no acceleration rows: their terms are not needed
+        return (W, w0, stance), kin, None
     s_a = _piece_nodes(tr, 2).reshape(N, -1)
     _, _, add, bdd = bezier.affine_terms(tr.points, tr.duration_s, s_a)
     add = control(add.reshape(N, 2, 3), 2).reshape(N, -1)
@@ -237,16 +241,16 @@ class LPBlocks:
             zero = torch.zeros_like(lo)
             centre_box = torch.where(bounded[:, None, None], (lo + hi) / 2, zero)  # in each box's axes
             half = torch.where(bounded[:, None, None], (hi - lo).clamp_min(0) / 2, zero)
-            centre = torch.einsum("nsa,nsax->nsx", centre_box, axes)  # world
+            centre = torch.matmul(centre_box.unsqueeze(-2), axes).squeeze(-2)  # world
             crosses = torch.cross(axes[:, 0, :, None, :].expand(-1, 3, 3, 3),
                                   axes[:, 1, None, :, :].expand(-1, 3, 3, 3), dim=-1).reshape(-1, 9, 3)
             normals = torch.cat([axes[:, 0], axes[:, 1], crosses], 1)  # (N,15,3)
             length = normals.norm(dim=-1)
             usable = length > 1e-9  # parallel edges give no axis of their own
             normals = normals / length.clamp_min(1e-9)[..., None]
-            dots = torch.einsum("nkx,nsax->nksa", normals, axes).abs()  # (N,15,2 boxes,3 axes)
+            dots = torch.matmul(normals, axes.reshape(-1, 6, 3).transpose(1, 2)).view(-1, 15, 2, 3).abs()  # (N,15,2 boxes,3 axes)
             radius = (dots * half[:, None]).sum(-1).sum(-1)  # (N,15): both boxes' projected radii
-            gap = torch.einsum("nkx,nx->nk", normals, centre[:, 0] - centre[:, 1]).abs()
+            gap = torch.matmul(normals, (centre[:, 0] - centre[:, 1]).unsqueeze(-1)).squeeze(-1).abs()
             empty |= bounded & (usable & (gap > radius + tol_m)).any(1)
         return empty
 
@@ -349,7 +353,7 @@ def build_blocks(tr: Transition, cfg: FeasibilityConfig) -> LPBlocks:
     """The LP of every case in block form (no loop over cases)."""
     N = tr.duration_s.shape[0]
     dtype = tr.duration_s.dtype
-    (W, w0, w_stance), (k_alpha, k_beta, k_stance), (a_alpha, a_beta) = constraint_points(tr, cfg)
+    (W, w0, w_stance), (k_alpha, k_beta, k_stance), acc = constraint_points(tr, cfg)
     slack = cfg.two_contact_slack_nm / (cfg.mass_kg * GRAVITY_M_S2 * MOMENT_SCALE_M)
     gens, uppers = [], []
     for st in (OLD, COMMON, NEW):
@@ -373,11 +377,12 @@ def build_blocks(tr: Transition, cfg: FeasibilityConfig) -> LPBlocks:
     k_lo = torch.stack([boxes[st][0] for st in k_stance], 1)  # (N,Kk,3)
     k_hi = torch.stack([boxes[st][1] for st in k_stance], 1)
     k_axes = torch.stack([boxes[st][2] for st in k_stance], 1)  # (N,Kk,3,3)
-    h_beta = torch.einsum("nkij,nkj->nki", k_axes, k_beta)
+    h_beta = torch.matmul(k_axes, k_beta.unsqueeze(-1)).squeeze(-1)
     rows = [(k_alpha[..., None, None] * k_axes).reshape(N, -1, 3)]
     lows = [(k_lo - h_beta).reshape(N, -1)]
     ups = [(k_hi - h_beta).reshape(N, -1)]
     if cfg.acc_bound_m_s2 > 0:
+        a_alpha, a_beta = acc
         eye = torch.eye(3, dtype=dtype)
         rows.append((a_alpha[..., None, None] * eye).reshape(N, -1, 3))
         lows.append((-cfg.acc_bound_m_s2 - a_beta).reshape(N, -1))

@@ -72,8 +72,8 @@ def affine_terms(points: torch.Tensor, duration_s: torch.Tensor, s: torch.Tensor
     bdd = bdd.clone()
     b[..., FREE_INDEX] = 0.0  # the free point is zero in ``points`` anyway; keep β exact
     bdd[..., FREE_INDEX] = 0.0
-    beta = torch.einsum("nki,nid->nkd", b, points)
-    beta_dd = torch.einsum("nki,nid->nkd", bdd, points)
+    beta = torch.bmm(b, points)
+    beta_dd = torch.bmm(bdd, points)
     return alpha, beta, alpha_dd, beta_dd
 
 

@@ -170,7 +170,7 @@ def _run(prev, nxt, mu_t, cfg, status, point, counts) -> None:
     first, later = CERTIFY_PASSES[:1], CERTIFY_PASSES[1:]
     if cfg.certificate_fast_path:
         todo, blocks = _certify_stage(tr, todo, blocks, cfg, status, point, counts, first)
-    if cfg.mode == "continuous" and cfg.screen_samples_per_phase > 0 and todo.numel():
+    if cfg.mode == "continuous" and cfg.screen_samples_per_phase > 0 and todo.numel() >= cfg.screen_min_cases:
         proven = _proven_infeasible_in_discrete(tr.select(todo), cfg)
         counts["screened"] = int(proven.sum())
         keep = torch.nonzero(~proven).squeeze(-1)

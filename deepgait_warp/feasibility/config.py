@@ -19,6 +19,10 @@ class FeasibilityConfig:
     # Continuous mode: first decide every case in discrete mode at this density; a proven
     # discrete INFEASIBLE is final (a continuous-feasible motion passes every sample). 0: off.
     screen_samples_per_phase: int = field(default=3, metadata=bounds(0, 20))
+    # ... only when at least this many cases are left for it: a screen call costs a few
+    # milliseconds whatever its size, more than proxsuite's continuous LPs of a handful of cases
+    # (the deployment's replans; docs/benchmarks.md, "Figures behind choices in the code").
+    screen_min_cases: int = field(default=32, metadata=bounds(1, 1_000_000))
     num_generators: int = field(default=4, metadata=bounds(3, 16))
     mass_kg: float = field(default=ANYMAL_B.total_mass_kg, metadata=bounds(1.0, 500.0))
     # CoM = base origin + R_B · offset (base frame, m); the CoM velocity is taken as v_B.

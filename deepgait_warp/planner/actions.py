@@ -209,14 +209,17 @@ def neutral_base(feet: torch.Tensor, contacts: torch.Tensor, rotation: torch.Ten
     ok_box = (lower[:, :2] <= upper[:, :2]).all(1)
     centre_base = torch.where(lower <= upper, 0.5 * (lower + upper), torch.zeros_like(lower))
     centre_xy = base_to_world(rotation.to(feet), centre_base)[:, :2]
-    base_xy = centroid[:, :2]
-    found = torch.zeros_like(ok_box)
-    for lam in (0.25, 0.5, 0.75, 1.0):
-        cand = centroid[:, :2] + lam * (centre_xy - centroid[:, :2])
-        good = (ok_box & inside_support(cand, feet[..., :2], mask, 0.03)
-                & _inside_box_xy(cand, centre_base[:, 2], rotation, lower, upper))
-        base_xy = torch.where(good.unsqueeze(-1), cand, base_xy)
-        found |= good
+    # The four candidates of every row checked in one batch (rows of lam 0.25, then 0.5, ...).
+    n, k = feet.shape[0], _NEUTRAL_LAMBDAS.numel()
+    lam = _NEUTRAL_LAMBDAS.to(feet)[:, None, None]
+    cand = (centroid[:, :2] + lam * (centre_xy - centroid[:, :2])).reshape(k * n, 2)
+    tile = lambda t: t.repeat(k, *([1] * (t.dim() - 1)))  # noqa: E731
+    good = (tile(ok_box) & inside_support(cand, tile(feet[..., :2]), tile(mask), 0.03)
+            & _inside_box_xy(cand, tile(centre_base[:, 2]), tile(rotation), tile(lower), tile(upper))).view(k, n)
+    found = good.any(0)
+    largest = k - 1 - good.flip(0).float().argmax(0)      # the largest lam that is good
+    base_xy = torch.where(found.unsqueeze(-1), cand.view(k, n, 2)[largest, torch.arange(n, device=feet.device)],
+                          centroid[:, :2])
     fallback = ~found & ok_box & (mask.sum(1) >= 3)
     if bool(fallback.any()):
         base_xy[fallback] = _most_stable_in_box(feet[fallback], mask[fallback], rotation[fallback].to(feet),
@@ -226,6 +229,8 @@ def neutral_base(feet: torch.Tensor, contacts: torch.Tensor, rotation: torch.Ten
     return base_xy, z_mid
 
 
+# The neutral base's candidates on the segment from the stance centroid to the reach box's centre.
+_NEUTRAL_LAMBDAS = torch.tensor([0.25, 0.5, 0.75, 1.0])
 # The fallback's candidates: a 7 × 7 grid over the reach box's xy, this far inside its faces (m).
 _FALLBACK_GRID = torch.linspace(0.0, 1.0, 7)
 _FALLBACK_INSET_M = 0.01

@@ -49,6 +49,13 @@ class PhaseBatch:
         """The phases picked by a bool mask (N,) or an index tensor (as ``SupportPhase.select``)."""
         return PhaseBatch(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
 
+    @staticmethod
+    def cat(batches: list["PhaseBatch"]) -> "PhaseBatch":
+        """The phases of ``batches`` one after the other, in the first one's dtypes."""
+        first = batches[0]
+        return PhaseBatch(**{f.name: torch.cat([getattr(b, f.name).to(getattr(first, f.name).dtype) for b in batches])
+                             for f in fields(first)})
+
     def clone(self) -> "PhaseBatch":
         return PhaseBatch(**{f.name: getattr(self, f.name).clone() for f in fields(self)})
 

@@ -18,6 +18,9 @@ from deepgait_warp.robot.reach import DEFAULT_REACH
 
 # Feet in counter-clockwise order seen from above: LF, LH, RH, RF (indices into LF RF LH RH).
 _CCW = (0, 2, 3, 1)
+# In that order, the vertex after each one and the one after that.
+_NEXT1 = (1, 2, 3, 0)
+_NEXT2 = (2, 3, 0, 1)
 _BOX = DEFAULT_REACH.com_box_rel_foot()
 # The steepest ground tilt the base follows (Temple-Ascent's flights: atan(0.12 / 0.30) = 0.38 rad).
 MAX_TILT_RAD = 0.45
@@ -34,17 +37,15 @@ def support_margin_m(point_xy: torch.Tensor, feet_xy: torch.Tensor, mask: torch.
     order = torch.tensor(_CCW, device=feet_xy.device)
     pts = feet_xy[:, order]
     m = mask[:, order]
-    margin = torch.full((point_xy.shape[0],), float("inf"), dtype=point_xy.dtype, device=feet_xy.device)
-    for i in range(4):
-        # Edge from active vertex i to the next active vertex (skipping one inactive at most).
-        j1, j2 = (i + 1) % 4, (i + 2) % 4
-        nxt = torch.where(m[:, j1:j1 + 1], pts[:, j1], pts[:, j2])
-        a = pts[:, i]
-        e = nxt - a
-        length = e.norm(dim=-1).clamp_min(1e-9)
-        cross = (e[:, 0] * (point_xy[:, 1] - a[:, 1]) - e[:, 1] * (point_xy[:, 0] - a[:, 0])) / length
-        margin = torch.where(m[:, i], torch.minimum(margin, cross), margin)
-    return torch.where(mask.sum(1) >= 3, margin, torch.full_like(margin, -float("inf")))
+    # Edge from each active vertex to the next active one (skipping one inactive at most), all four at once.
+    nxt = torch.where(m[:, _NEXT1, None], pts[:, _NEXT1], pts[:, _NEXT2])
+    e = nxt - pts
+    length = e.norm(dim=-1).clamp_min(1e-9)
+    rel = point_xy[:, None, :] - pts
+    cross = (e[..., 0] * rel[..., 1] - e[..., 1] * rel[..., 0]) / length
+    inf = torch.tensor(float("inf"), dtype=point_xy.dtype, device=feet_xy.device)
+    margin = torch.where(m, cross, inf).amin(1)
+    return torch.where(mask.sum(1) >= 3, margin, -inf)
 
 
 def reach_box(feet: torch.Tensor, mask: torch.Tensor, rotation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -170,7 +170,7 @@ DEFAULT_REACH = ReachLimits()
 def feet_within_reach(base_rotation: torch.Tensor, base_position: torch.Tensor, feet: torch.Tensor,
                       contacts: torch.Tensor, limits: ReachLimits = DEFAULT_REACH) -> torch.Tensor:
     """(N,) bool: every stance foot inside its leg's reach ball at this base pose."""
-    centres = base_position[:, None, :] + torch.einsum("nij,fj->nfi", base_rotation,
-                                                       workspace_centres_base_m().to(feet))
+    centres = base_position[:, None, :] + torch.matmul(workspace_centres_base_m().to(feet),
+                                                       base_rotation.transpose(1, 2))
     dist = (feet - centres).norm(dim=-1)
     return ((dist <= limits.radius_m) | ~contacts).all(-1)
