@@ -60,6 +60,13 @@ def parse_setting(text: str) -> dict[str, dict]:
     return out
 
 
+def build_controller(setting: dict[str, dict]) -> PlannedBaseController:
+    """The planned-base controller of a parsed setting: its own defaults (those `deepgait run`
+    deploys) with the setting's ModelBasedConfig and controller fields changed."""
+    mb = dataclasses.replace(PlannedBaseController().cfg, **setting["model_based"])
+    return PlannedBaseController(mb, **setting["controller"])
+
+
 def run_setting(setting: dict[str, dict], terrain: str, section_name: str, episodes: int, seed: int) -> dict:
     from deepgait_warp.deployment.evaluate import run_row
     from deepgait_warp.planner.config import load_env_terrain
@@ -79,9 +86,7 @@ def run_setting(setting: dict[str, dict], terrain: str, section_name: str, episo
     else:
         (section,) = select_sections(terr, section_name)
         budget = phase_budget(section, ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)
-    # Settings change the planned-base controller's own defaults, those `deepgait run` deploys.
-    mb = dataclasses.replace(PlannedBaseController().cfg, **setting["model_based"])
-    controller = PlannedBaseController(mb, **setting["controller"])
+    controller = build_controller(setting)
     ccfg = ControllerEnvConfig()
     if setting["sim"]:
         ccfg = dataclasses.replace(ccfg, sim=dataclasses.replace(ccfg.sim, **setting["sim"]))
