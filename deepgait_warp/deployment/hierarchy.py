@@ -231,6 +231,7 @@ class Hierarchy:
         self.outcome[mask] = outcome
         self.end_time_s[mask] = self.clock_s
         self.env.counting[mask] = 0
+        self.waiting_since[mask] = -1
 
     def _tell_base(self, rows: torch.Tensor, slot: torch.Tensor, phase: PhaseBatch, ref_time_s: torch.Tensor) -> None:
         """A controller that follows the planner's base motion (``planned_base.py``) learns the base
@@ -320,8 +321,7 @@ class Hierarchy:
     def _plan_waiting(self) -> None:
         """Plan every waiting robot in one call when one has waited ``replan_window_steps`` - 1
         steps or would leave its phase in this step (its next phase must be written before)."""
-        waiting = (self.waiting_since >= 0) & self.active
-        self.waiting_since[~self.active] = -1
+        waiting = self.waiting_since >= 0          # active robots only (``_finish`` clears the others)
         if not bool(waiting.any()):
             return
         env = self.env
@@ -357,9 +357,10 @@ class Hierarchy:
         if cfg.retry_candidates > 0 and not bool(accepted.all()):
             accepted = self._retry(now, timed, actions.to(self.device).float(), proposal, accepted, rows)
 
-        nxt = proposal.clone()
+        nxt = proposal
         rejected = (~accepted).nonzero().squeeze(1)
         if rejected.numel() > 0:
+            nxt = proposal.clone()
             nxt.set_rows(rejected, self._fallback(now.select(rejected)))
         self.planned.set_rows(rows, nxt)
         feet = nxt.feet.float().clone()

@@ -72,6 +72,9 @@ def check_transitions(prev: SupportPhase, nxt: SupportPhase, mu: float | torch.T
         return _check(prev, nxt, mu, config or FeasibilityConfig())
 
 
+_FLOAT_FIELDS = ("base_rotation", "base_position", "base_velocity", "feet", "t_elapsed", "t_switch")
+
+
 def _check(prev: SupportPhase, nxt: SupportPhase, mu, cfg: FeasibilityConfig) -> FeasibilityResult:
     if len(prev) != len(nxt):
         raise ValueError(f"check_transitions: {len(prev)} prev phases but {len(nxt)} next phases")
@@ -82,10 +85,10 @@ def _check(prev: SupportPhase, nxt: SupportPhase, mu, cfg: FeasibilityConfig) ->
     mu_t = torch.as_tensor(mu, dtype=torch.float64).cpu().reshape(-1).expand(N).clone()
     if not bool(torch.isfinite(mu_t).all()) or bool((mu_t <= 0).any()):
         raise UserInputError("mu: expected positive finite friction coefficients")
-    for name in ("base_rotation", "base_position", "base_velocity", "feet", "t_elapsed", "t_switch"):
-        for which, ph in (("prev", prev), ("nxt", nxt)):
-            if not bool(torch.isfinite(getattr(ph, name)).all()):
-                raise UserInputError(f"{which}.{name}: expected finite numbers, got NaN or inf")
+    fields = [(which, name, getattr(ph, name)) for name in _FLOAT_FIELDS for which, ph in (("prev", prev), ("nxt", nxt))]
+    if not bool(torch.isfinite(torch.cat([t.reshape(-1) for _, _, t in fields])).all()):  # one test; the culprit named after
+        which, name, _ = next(f for f in fields if not bool(torch.isfinite(f[2]).all()))
+        raise UserInputError(f"{which}.{name}: expected finite numbers, got NaN or inf")
     if bool(((prev.t_switch < 0) | (nxt.t_elapsed < 0)).any()):
         raise UserInputError("prev.t_switch / nxt.t_elapsed: negative duration; expected values >= 0 s")
     status = torch.full((N,), INFEASIBLE, dtype=torch.int64)

@@ -53,8 +53,12 @@ class PhaseBatch:
     def cat(batches: list["PhaseBatch"]) -> "PhaseBatch":
         """The phases of ``batches`` one after the other, in the first one's dtypes."""
         first = batches[0]
-        return PhaseBatch(**{f.name: torch.cat([getattr(b, f.name).to(getattr(first, f.name).dtype) for b in batches])
-                             for f in fields(first)})
+        out = {}
+        for f in fields(first):
+            dtype = getattr(first, f.name).dtype
+            parts = [getattr(b, f.name) for b in batches]
+            out[f.name] = torch.cat([p if p.dtype == dtype else p.to(dtype) for p in parts])
+        return PhaseBatch(**out)
 
     def clone(self) -> "PhaseBatch":
         return PhaseBatch(**{f.name: getattr(self, f.name).clone() for f in fields(self)})
