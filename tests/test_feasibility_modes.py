@@ -50,22 +50,17 @@ def test_every_continuous_feasible_motion_is_discrete_feasible():
 
 
 def test_the_discrete_screen_changes_no_continuous_verdict():
+    """Screened (every batch, ``screen_min_cases`` 1), unscreened (``screen_samples_per_phase`` 0) and
+    left below ``screen_min_cases``: the same verdicts."""
     prev, nxt, mu = _mixed_cases(240, seed=11)
     plain = check_transitions(prev, nxt, mu, FeasibilityConfig(mode="continuous", screen_samples_per_phase=0))
     screened = check_transitions(prev, nxt, mu, FeasibilityConfig(mode="continuous", screen_min_cases=1))
-    assert screened.counts["screened"] > 10 and plain.counts["screened"] == 0
-    assert screened.status.tolist() == plain.status.tolist()
+    below = check_transitions(prev, nxt, mu, FeasibilityConfig(mode="continuous", screen_min_cases=100_000))
+    assert screened.counts["screened"] > 10 and plain.counts["screened"] == 0 and below.counts["screened"] == 0
+    assert screened.status.tolist() == plain.status.tolist() == below.status.tolist()
     assert FEASIBLE in screened.status.tolist() and INFEASIBLE in screened.status.tolist()
     # a screened verdict is a proven one: no more unproven claims than without the screen
     assert screened.counts["unproven_infeasible"] <= plain.counts["unproven_infeasible"]
-
-
-def test_a_batch_smaller_than_screen_min_cases_goes_unscreened_with_the_same_verdicts():
-    prev, nxt, mu = _mixed_cases(240, seed=11)
-    screened = check_transitions(prev, nxt, mu, FeasibilityConfig(mode="continuous", screen_min_cases=1))
-    small = check_transitions(prev, nxt, mu, FeasibilityConfig(mode="continuous", screen_min_cases=100_000))
-    assert screened.counts["screened"] > 10 and small.counts["screened"] == 0
-    assert small.status.tolist() == screened.status.tolist()
 
 
 def test_kinematics_empty_is_exactly_the_kinematic_rows_having_no_solution():
