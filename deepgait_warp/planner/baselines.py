@@ -111,8 +111,10 @@ def _yaw_frame_from_base(state: torch.Tensor, vectors_b: torch.Tensor) -> torch.
 
 
 class HeightmapCrawl(ScriptedCrawl):
-    def __init__(self, action_cfg: ActionConfig, max_phases: int, gap_depth_m: float, map_resolution_m: float = 0.04):
+    def __init__(self, action_cfg: ActionConfig, max_phases: int, gap_depth_m: float, map_resolution_m: float = 0.04,
+                 lead_m: float = LEAD_M):
         super().__init__(action_cfg, max_phases)
+        self.lead_m = lead_m
         self.gap_depth_m = gap_depth_m
         self.res = map_resolution_m
         xs = torch.arange(action_cfg.foot_step_x_range_m[0], action_cfg.foot_step_x_range_m[1] + 1e-6, SEARCH_PITCH_M)
@@ -122,16 +124,35 @@ class HeightmapCrawl(ScriptedCrawl):
         self.stance_offsets = stance - stance.mean(0)  # (4,2) feet around their centroid
 
     def landing_steps(self, obs, leg: int, nominal_xy: torch.Tensor) -> torch.Tensor:
+        steps, good, nominal = self.ranked_landing_steps(obs, leg)
+        return torch.where(good[:, :1], steps[:, 0], nominal.clamp(self.candidates.amin(0), self.candidates.amax(0)))
+
+    def nominal_foothold(self, state: torch.Tensor, feet_y: torch.Tensor, leg: int) -> torch.Tensor:
+        """(N,2) where ``leg`` would land (base yaw frame, relative to the base; m): its place in the
+        stance, laid on the plane the base is tilted to around the feet's centroid, ``lead_m``
+        ahead towards the goal."""
+        n = state.shape[0]
+        goal_dir = state[:, 24:26]
+        offset_b = torch.cat([self.stance_offsets[leg].expand(n, 2) + self.lead_m * goal_dir, torch.zeros(n, 1)], -1)
+        return feet_y[..., :2].mean(1) + _yaw_frame_from_base(state, offset_b[:, None])[:, 0, :2]
+
+    def ranked_landing_steps(self, obs, leg: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The grid's steps for a landing ``leg``, nearest the nominal foothold first: (steps
+        (N,C,2) in the base yaw frame (m), good (N,C) on a flat, safe cell, the nominal step (N,2)),
+        the good ones ranked before the others."""
+        good, miss, nominal_xy = self.landing_grid(obs, leg)
+        order = torch.argsort(torch.where(good, miss, miss + 1e3), dim=1, stable=True)
+        return self.candidates[order], good.gather(1, order), nominal_xy
+
+    def landing_grid(self, obs, leg: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Over the grid of candidate steps ``self.candidates`` (C,2) of a landing ``leg``: good (N,C)
+        (a flat, safe cell), miss (N,C) (m from the nominal step), the nominal step (N,2)."""
         hmap = obs["heightmap"][:, 0]  # (N,S,S) ground minus base height, i along x, j along y
         n, size = hmap.shape[0], hmap.shape[-1]
         state = obs["state"]
         feet_y = _yaw_frame_from_base(state, state[:, 6:18].reshape(n, 4, 3))
         foot = feet_y[:, leg]  # (N,3) relative to the base, yaw frame
-        goal_dir = state[:, 24:26]
-        # the foot's stance place on the plane the base is tilted to (base-frame offset, z = 0)
-        offset_b = torch.cat([self.stance_offsets[leg].expand(n, 2) + LEAD_M * goal_dir, torch.zeros(n, 1)], -1)
-        place = feet_y[..., :2].mean(1) + _yaw_frame_from_base(state, offset_b[:, None])[:, 0, :2]
-        nominal_xy = place - foot[:, :2]  # the step there
+        nominal_xy = self.nominal_foothold(state, feet_y, leg) - foot[:, :2]  # the step there
         target = foot[:, None, :2] + self.candidates[None]  # (N,C,2)
         centre = (size - 1) / 2
         idx = torch.round(target / self.res + centre).long()  # (N,C,2) map cells
@@ -146,11 +167,7 @@ class HeightmapCrawl(ScriptedCrawl):
         good = (inside & ((patch - ground[..., None]).abs().amax(-1) <= FLAT_TOLERANCE_M)
                 & (ground >= foot_ground - self.gap_depth_m) & (ground <= foot_ground + MAX_STEP_UP_M))
         miss = (self.candidates[None] - nominal_xy[:, None]).norm(dim=-1)  # (N,C)
-        miss = torch.where(good, miss, torch.full_like(miss, float("inf")))
-        best = miss.argmin(1)
-        chosen = self.candidates[best]
-        return torch.where(torch.isfinite(miss.min(1).values)[:, None], chosen, nominal_xy.clamp(
-            self.candidates.amin(0), self.candidates.amax(0)))
+        return good, miss, nominal_xy
 
 
 def baseline_env_config(cfg):

@@ -96,6 +96,9 @@ def register_eval(subparsers) -> None:
                    help="with --course: metres between waypoints (default 1.5)")
     p.add_argument("--plot", default=None, help="with --course: a bar chart of where the courses end (.png)")
     p.add_argument("--no-baselines", action="store_true", help="with --section/--sections/--course: the policy only")
+    p.add_argument("--search-baseline", action="store_true",
+                   help="with --section/--sections: the LP-search crawl too (planner/search.py; 10-40 LP checks "
+                        "per environment and phase, so about ten times the heightmap crawl's time)")
     p.add_argument("--feasibility", choices=("lp", "static"), default="lp",
                    help="transition check to evaluate under (default: the LP)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -111,7 +114,7 @@ def register_plot(subparsers) -> None:
                    help="draw a crossing of this section (its episodes, seed 7 unless --seed) instead of a mixed episode")
     p.add_argument("--baseline", default=None,
                    help="draw a baseline of the section table instead of the policy ('heightmap crawl', "
-                        "'scripted crawl', 'zero actions'), in its own decoding")
+                        "'scripted crawl', 'zero actions', 'LP-search crawl'), in its own decoding")
     p.set_defaults(func=cmd_plot)
 
 
@@ -172,6 +175,10 @@ def cmd_eval(args) -> int:
 
     if (args.spacing is not None or args.plot is not None) and not args.course:
         raise UserInputError("--spacing/--plot: only with --course")
+    if args.search_baseline and args.section is None and args.sections is None:
+        raise UserInputError("--search-baseline: only with --section or --sections")
+    if args.search_baseline and args.no_baselines:
+        raise UserInputError("--search-baseline: not with --no-baselines; expected one of the two")
     if args.course:
         return _cmd_eval_course(args)
     section = args.section or args.sections
@@ -199,6 +206,7 @@ def _cmd_eval_sections(args, section: str) -> int:
         policy = load_planner_policy(path)
         result = evaluate_sections(policy, policy.meta, args.terrain, section, args.episodes, seed,
                                    feasibility=args.feasibility, baselines=not args.no_baselines,
+                                   search=args.search_baseline,
                                    **_terrain_overrides(args))
     result["policy_path"] = str(path)
     print(json.dumps(result, indent=2) if args.json else format_section_table(result, path))
@@ -261,11 +269,17 @@ def cmd_plot(args) -> int:
     if args.baseline is not None:
         from deepgait_warp.planner.baselines import baseline_env_config, baseline_policies
 
+        from deepgait_warp.planner.search import SEARCH_NAME, search_baseline
+
         baselines = baseline_policies(cfg.action, cfg.episode.max_phases, cfg.episode.gap_depth_m)
-        if args.baseline not in baselines:
+        if args.baseline not in (*baselines, SEARCH_NAME):
             raise UserInputError(f"--baseline: {args.baseline!r} is not a baseline; expected one of "
-                                 + ", ".join(repr(b) for b in baselines))
-        policy, cfg, name = baselines[args.baseline], baseline_env_config(cfg), args.baseline
+                                 + ", ".join(repr(b) for b in (*baselines, SEARCH_NAME)))
+        if args.baseline == SEARCH_NAME:
+            policy, cfg = search_baseline(cfg, cfg.episode.max_phases)
+        else:
+            policy, cfg = baselines[args.baseline], baseline_env_config(cfg)
+        name = args.baseline
     if args.section is not None:
         env = PlannerEnv(cfg, section=section)
     run = rollout_episode(policy, cfg, env)

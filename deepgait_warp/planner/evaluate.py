@@ -54,12 +54,20 @@ def env_config_for(meta: dict | None, terrain: str, num_envs: int, seed: int, **
     return from_dict(PlannerEnvConfig, data, where="planner")
 
 
+def bind_policy(policy, env) -> None:
+    """A model-based planner that plans against its env (``planner/search.py``) is given it."""
+    bind = getattr(policy, "bind", None)
+    if bind is not None:
+        bind(env)
+
+
 @torch.no_grad()
 def evaluate_policy(policy, cfg: PlannerEnvConfig, env=None) -> dict:
     from deepgait_warp.planner.env import PlannerEnv
 
     t0 = time.perf_counter()
     env = env or PlannerEnv(cfg)
+    bind_policy(policy, env)
     n = env.num_envs
     finished = torch.zeros(n, dtype=torch.bool)
     success = torch.zeros(n, dtype=torch.bool)
@@ -131,13 +139,15 @@ def training_seed(meta: dict | None) -> int | None:
 
 
 def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choice: str, episodes: int,
-                      seed: int, feasibility: str = "lp", baselines: bool = True, **overrides) -> dict:
+                      seed: int, feasibility: str = "lp", baselines: bool = True, search: bool = False,
+                      **overrides) -> dict:
     """ESR of ``policy`` (and the baselines, on the same episodes) per section of the terrain.
 
     Every (section, policy) row runs ``episodes`` episodes in a fresh env with the same seed, so all
     policies start from the same phases towards the same goals. A section's phase budget is
     ``sections.phase_budget`` (its episodes are longer than the training ones). ``overrides``: config
-    fields such as ``terrain_seed`` or ``terrain_file`` (held-out layouts and terrain variants)."""
+    fields such as ``terrain_seed`` or ``terrain_file`` (held-out layouts and terrain variants).
+    ``search``: the LP-search crawl (``planner/search.py``) too, a row after the baselines."""
     from deepgait_warp.planner.baselines import baseline_env_config, baseline_policies
     from deepgait_warp.planner.env import PlannerEnv
     from deepgait_warp.planner.sections import phase_budget, select_sections
@@ -159,11 +169,17 @@ def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choi
             baseline_cfg = baseline_env_config(cfg)
             policies |= {name: (pol, baseline_cfg) for name, pol in
                          baseline_policies(cfg.action, budget, cfg.episode.gap_depth_m).items()}
+        if search:
+            from deepgait_warp.planner.search import SEARCH_NAME, search_baseline
+
+            policies[SEARCH_NAME] = search_baseline(cfg, budget)
         for name, (pol, pol_cfg) in policies.items():
             env = PlannerEnv(pol_cfg, view=view, section=section)
             result = evaluate_policy(pol, pol_cfg, env)
             rows.append({"section": section.name, "region": section.region, "policy": name,
                          "phase_budget": budget, **{k: result[k] for k in _ROW_KEYS}})
+            if hasattr(pol, "lp_cases"):
+                rows[-1]["lp_checks_per_phase"] = pol.lp_cases / max(env.steps * episodes, 1)
     return {"terrain": terrain_name, "terrain_seed": base_cfg.terrain_seed, "terrain_file": base_cfg.terrain_file,
             "seed": seed,
             "training_seed": training_seed(meta), "feasibility": feasibility, "rows": rows}

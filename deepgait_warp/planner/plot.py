@@ -34,7 +34,10 @@ def rollout_episode(policy, cfg: PlannerEnvConfig, env=None) -> dict:
     """Run env 0's first episode; returns phases (list of dicts), goal, outcome."""
     from deepgait_warp.planner.env import PlannerEnv
 
+    from deepgait_warp.planner.evaluate import bind_policy
+
     env = env or PlannerEnv(cfg)
+    bind_policy(policy, env)
     goal = env.goal[0].clone()
 
     def snap(phase, idx=0, config="4", landing=None):

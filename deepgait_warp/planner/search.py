@@ -1,0 +1,235 @@
+"""A model-based planner that asks the feasibility LP before it commits: the LP-search crawl.
+
+The heightmap crawl (``planner/baselines.py``) proposes one phase and learns from the LP only when
+the episode ends. ``SearchCrawl`` keeps its gait (lift order LH, LF, RH, RF; two phases per step)
+and its foothold search, but proposes several variants per environment, checks all of them in
+one batched LP call per phase, and takes the best feasible one:
+
+* a landing (3 -> 4 feet): ``footholds`` steps of different lengths (per column of the step grid,
+  i.e. per step length, the flat, safe cell nearest the nominal foothold; columns nearest first),
+  each with the neutral base; then the first with the base moved by each of ``BASE_MOVES``; the
+  first feasible one in that order;
+* a lift (4 -> 3 feet): the neutral base, then the base moved by each of ``BASE_MOVES``, each also
+  with the slower switch time ``slow_t_switch``. A lift is only as good as the landings it leaves
+  open, so the search looks one phase ahead: from each lift candidate the LP checks the landing
+  candidates the next phase would choose from, and the lift whose best open landing ranks highest
+  wins (ties to the earlier lift);
+* where no lift of the crawl's leg leaves a landing open, the same search over the other three
+  legs' lifts (a second LP call for those environments only): a stance squeezed before a gap can
+  often go on with another foot.
+
+Where nothing is feasible it proposes its first candidate, which the env refuses: the episode ends
+infeasible, as any planner's would. It reads the env's phase, terrain and transition check
+(``bind``), which a learned planner never does, and it steps up to 0.45 m
+(``SEARCH_STEP_X_RANGE_M``; ``search_env_config``) where the shipped policies' actions end at
+0.3 m: it is the model-based reference for what the MDP allows on a section, at 10-40 LP checks
+per environment and phase, and a teacher a learned planner can be cloned from.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+
+from deepgait_warp.planner.actions import decode_actions, normalised_action
+from deepgait_warp.robot.anymal_b import LEG_NAMES
+from deepgait_warp.planner.baselines import CRAWL_ORDER, HeightmapCrawl, baseline_env_config
+from deepgait_warp.planner.config import ActionConfig
+from deepgait_warp.planner.observations import build_observations, state_vector
+from deepgait_warp.planner.state import PhaseBatch
+from deepgait_warp.transition_status import FEASIBLE
+
+# The search crawl's name in the section tables and plots.
+SEARCH_NAME = "LP-search crawl"
+# Base offsets tried after the neutral base, as normalised action numbers (x, y): forward, back,
+# and the four diagonals' halves.
+BASE_MOVES = ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (0.5, 0.5), (0.5, -0.5), (-0.5, 0.5), (-0.5, -0.5))
+# A crawl step of this length (m) towards the goal: the nominal foothold's lead.
+SEARCH_LEAD_M = 0.3
+# The search's foot steps along x (m, base yaw frame): long enough to step across a 0.3 m gap
+# from a foothold 5 cm before its edge to one 5 cm past it (the action's default ends at 0.3 m).
+SEARCH_STEP_X_RANGE_M = (-0.1, 0.45)
+
+
+def search_baseline(cfg, max_phases: int):
+    """(the search crawl, the env config it runs in) for an env config ``cfg`` of a section."""
+    search_cfg = search_env_config(cfg)
+    return SearchCrawl(search_cfg.action, max_phases, search_cfg.episode.gap_depth_m), search_cfg
+
+
+def search_env_config(cfg):
+    """The env config the search crawl runs in: ``baselines.baseline_env_config(cfg)`` with its
+    longer foot steps along x."""
+    base = baseline_env_config(cfg)
+    return dataclasses.replace(base, action=dataclasses.replace(base.action, foot_step_x_range_m=SEARCH_STEP_X_RANGE_M))
+
+
+class SearchCrawl(HeightmapCrawl):
+    def __init__(self, action_cfg: ActionConfig, max_phases: int, gap_depth_m: float, footholds: int = 8,
+                 base_moves=BASE_MOVES, slow_t_switch: float = 0.5, lead_m: float = SEARCH_LEAD_M):
+        super().__init__(action_cfg, max_phases, gap_depth_m, lead_m=lead_m)
+        self.footholds = footholds
+        self.step_columns = int(torch.unique(self.candidates[:, 0]).numel())
+        self.base_moves = torch.tensor(base_moves, dtype=torch.float32)
+        self.slow_t_switch = slow_t_switch
+        self.env = None
+        self.lp_cases = 0          # LP checks asked for, lookahead included
+        self.other_leg_lifts = 0   # lifts of a leg out of the crawl's order (module doc)
+
+    def bind(self, env) -> "SearchCrawl":
+        """Plan against ``env``'s current phases, terrain and transition check."""
+        self.env = env
+        return self
+
+    # -- candidates -----------------------------------------------------------------------
+    def spread_landing_steps(self, obs, leg: int) -> torch.Tensor:
+        """(N, footholds, 2) steps of a landing ``leg`` of different lengths: the good cell nearest
+        the nominal foothold in each column of the grid (one step length along x), columns in order
+        of that cell's distance from the nominal one, columns without a good cell last."""
+        good, miss, _ = self.landing_grid(obs, leg)
+        n = good.shape[0]
+        cols, per_col = self.step_columns, self.candidates.shape[0] // self.step_columns
+        miss = torch.where(good, miss, miss + 1e3).view(n, cols, per_col)
+        best_in_col = miss.argmin(2)                                            # (N, cols)
+        col_miss = miss.gather(2, best_in_col[..., None])[..., 0]
+        order = torch.argsort(col_miss, dim=1, stable=True)[:, : self.footholds]
+        flat_index = order * per_col + best_in_col.gather(1, order)
+        return self.candidates[flat_index]
+
+    def lift_variants(self, base: torch.Tensor) -> torch.Tensor:
+        """(N, 2(1+M), A): the lift ``base`` (N,A) with the neutral base, then moved by each of the M
+        ``base_moves``; then all of those with the slower switch time."""
+        ox, oy, ts = (self.names.index(k) for k in ("base_offset_x", "base_offset_y", "t_switch"))
+        moves = self.base_moves.to(base)
+        lift = base[:, None].repeat(1, 1 + moves.shape[0], 1)
+        lift[:, 1:, ox] = moves[:, 0]
+        lift[:, 1:, oy] = moves[:, 1]
+        slow = lift.clone()
+        slow[..., ts] = self.slow_t_switch
+        return torch.cat([lift, slow], 1)
+
+    def landing_variants(self, obs, base: torch.Tensor) -> torch.Tensor:
+        """(N, footholds + M, A): the landing ``base`` (N,A) with the spread footholds of the foot
+        in the air and the neutral base, then the first foothold with the M moved bases. Rows with
+        four feet keep ``base``."""
+        names = self.names
+        ox, oy = names.index("base_offset_x"), names.index("base_offset_y")
+        contacts = obs["state"][:, 18:22] > 0.5
+        four = contacts.all(1)
+        moves = self.base_moves.to(base)
+        f = self.footholds
+        land = base[:, None].repeat(1, f + moves.shape[0], 1)
+        for i, leg_name in enumerate(LEG_NAMES):
+            rows = ~four & ~contacts[:, i]
+            if not bool(rows.any()):
+                continue
+            steps = self.spread_landing_steps(obs, i)
+            sx, sy = names.index(f"{leg_name}_step_x"), names.index(f"{leg_name}_step_y")
+            ux = normalised_action(steps[..., 0], self.cfg.foot_step_x_range_m)
+            uy = normalised_action(steps[..., 1], self.cfg.foot_step_y_range_m)
+            land[rows, :f, sx], land[rows, :f, sy] = ux[rows], uy[rows]
+            land[rows, f:, sx], land[rows, f:, sy] = ux[rows, :1], uy[rows, :1]
+        land[:, f:, ox] = moves[:, 0]
+        land[:, f:, oy] = moves[:, 1]
+        return land
+
+    def _lift_of(self, base: torch.Tensor, legs: torch.Tensor) -> torch.Tensor:
+        """The lifts ``base`` (N,A) of other ``legs`` (N,): contact logits one-hot on swinging them."""
+        out = base.clone()
+        out[:, : self.k] = 0.0
+        out[torch.arange(base.shape[0]), 1 + legs] = 1.0
+        return out
+
+    # -- the LP's verdicts ------------------------------------------------------------------
+    def _decode(self, actions: torch.Tensor, current, k: int):
+        """(starts, proposals): (M*k, A) ``actions`` decoded from each of the M ``current`` phases
+        repeated k times."""
+        rows = torch.arange(current.num, device=actions.device).repeat_interleave(k)
+        start = current.select(rows)
+        proposal, _ = decode_actions(actions, start, self.env.view.height_at, self.env.cfg.action)
+        return start, proposal
+
+    def _observe(self, phase, goal, phase_index):
+        env = self.env
+        hm = env.view.heightmaps(phase.position, phase.yaw)
+        state = state_vector(phase, goal, phase_index, env.max_episode_length, env.cfg.goal_distance_clip_m)
+        return build_observations(hm, state, env.cfg.heightmap_clip_m)
+
+    def _check(self, pairs: list) -> list[torch.Tensor]:
+        """Feasible (bool) per (start, proposal) pair list entry, all in one LP call."""
+        starts, proposals = zip(*pairs)
+        feasible = self.env.transition(PhaseBatch.cat(list(starts)), PhaseBatch.cat(list(proposals))) == FEASIBLE
+        self.lp_cases += int(feasible.numel())
+        return list(torch.split(feasible, [p.num for p in proposals]))
+
+    def _lift_pairs(self, rows: torch.Tensor, lifts: torch.Tensor) -> tuple[list, torch.Tensor]:
+        """The LP pairs of ``lifts`` (m, k1, A) from the phases of env ``rows`` and, one phase
+        ahead, of the landings each would leave to choose from (m, k1, footholds, A)."""
+        env = self.env
+        m, k1, a_dim = lifts.shape
+        lift_pair = self._decode(lifts.reshape(-1, a_dim), env.phase.select(rows), k1)
+        lifted = lift_pair[1]
+        index = env.episode_length_buf[rows].repeat_interleave(k1) + 1
+        next_obs = self._observe(lifted, env.goal[rows].repeat_interleave(k1, 0), index)
+        landings = self.landing_variants(next_obs, super().__call__(next_obs))[:, : self.footholds]
+        return [lift_pair, self._decode(landings.reshape(-1, a_dim), lifted, self.footholds)]
+
+    def _pick_lift(self, lift_ok: torch.Tensor, ahead_ok: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(choice (m,), found (m,)): of k1 lifts (``lift_ok`` (m,k1)), the one whose best open
+        landing (``ahead_ok`` (m,k1,f), the first feasible in preference order) ranks highest,
+        ties to the earlier lift; found where some feasible lift leaves a landing open."""
+        m, k1, f = ahead_ok.shape
+        best = torch.where(ahead_ok.any(2), ahead_ok.float().argmax(2), torch.full((m, k1), f))
+        score = torch.where(lift_ok & (best < f), best * k1 + torch.arange(k1), torch.full((m, k1), f * k1))
+        return score.argmin(1), score.amin(1) < f * k1
+
+    def __call__(self, obs) -> torch.Tensor:
+        if self.env is None:
+            raise RuntimeError("SearchCrawl needs its env: call bind(env) first")
+        env = self.env
+        base = super().__call__(obs)                        # the heightmap crawl's own choice
+        n, a_dim = base.shape
+        out = base.clone()
+        four = env.phase.contacts.all(1)
+        lift_rows, land_rows = four.nonzero().squeeze(1), (~four).nonzero().squeeze(1)
+
+        pairs, land = [], None
+        if land_rows.numel():
+            land = self.landing_variants(obs, base)[land_rows]
+            pairs.append(self._decode(land.reshape(-1, a_dim), env.phase.select(land_rows), land.shape[1]))
+        lifts = self.lift_variants(base[lift_rows]) if lift_rows.numel() else None
+        if lifts is not None:
+            pairs += self._lift_pairs(lift_rows, lifts)
+        if not pairs:
+            return out
+        verdicts = self._check(pairs)
+        if land is not None:
+            ok = verdicts.pop(0).view(land.shape[:2])
+            out[land_rows] = land[torch.arange(land.shape[0]), torch.where(ok.any(1), ok.float().argmax(1), 0)]
+        if lifts is None:
+            return out
+        m, k1 = lifts.shape[:2]
+        lift_ok, ahead_ok = verdicts[0].view(m, k1), verdicts[1].view(m, k1, self.footholds)
+        choice, found = self._pick_lift(lift_ok, ahead_ok)
+        out[lift_rows] = lifts[torch.arange(m), choice]
+        stuck = (~found).nonzero().squeeze(1)
+        if stuck.numel():
+            self._lift_another_leg(obs, lift_rows[stuck], base[lift_rows[stuck]], out)
+        return out
+
+    def _lift_another_leg(self, obs, rows: torch.Tensor, base: torch.Tensor, out: torch.Tensor) -> None:
+        """Where no lift of the crawl's leg leaves a landing open: the same search over the other
+        three legs' lifts (crawl order after it), written into ``out`` where one is found."""
+        state = obs["state"]
+        phase = torch.round(state[rows, 28] * self.max_phases).long()
+        order = torch.as_tensor(CRAWL_ORDER)
+        position = (phase // 2) % 4
+        lifts = torch.cat([self.lift_variants(self._lift_of(base, order[(position + shift) % 4]))
+                           for shift in (1, 2, 3)], 1)      # (m, 3 k1, A)
+        ok_lift, ok_ahead = self._check(self._lift_pairs(rows, lifts))
+        m, k = lifts.shape[:2]
+        choice, found = self._pick_lift(ok_lift.view(m, k), ok_ahead.view(m, k, self.footholds))
+        picked = lifts[torch.arange(m), choice]
+        out[rows[found]] = picked[found]
+        self.other_leg_lifts += int(found.sum())
