@@ -22,8 +22,9 @@ Where nothing is feasible it proposes its first candidate, which the env refuses
 infeasible, as any planner's would. It reads the env's phase, terrain and transition check
 (``bind``), which a learned planner never does, and it steps up to 0.45 m
 (``SEARCH_STEP_X_RANGE_M``; ``search_env_config``) where the shipped policies' actions end at
-0.3 m: it is the model-based reference for what the MDP allows on a section, at 10-40 LP checks
-per environment and phase, and a teacher a learned planner can be cloned from.
+0.3 m: it is the model-based reference for what the MDP allows on a section, at about 100 LP
+checks per environment and phase (a lift: 18 candidates and 18 x 8 landings one phase ahead; a
+landing: 16), and a teacher a learned planner can be cloned from.
 """
 
 from __future__ import annotations
