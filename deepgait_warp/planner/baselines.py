@@ -124,8 +124,10 @@ class HeightmapCrawl(ScriptedCrawl):
         self.stance_offsets = stance - stance.mean(0)  # (4,2) feet around their centroid
 
     def landing_steps(self, obs, leg: int, nominal_xy: torch.Tensor) -> torch.Tensor:
-        steps, good, nominal = self.ranked_landing_steps(obs, leg)
-        return torch.where(good[:, :1], steps[:, 0], nominal.clamp(self.candidates.amin(0), self.candidates.amax(0)))
+        good, miss, nominal = self.landing_grid(obs, leg)
+        best = torch.where(good, miss, miss + 1e3).argmin(1)  # the nearest good cell
+        return torch.where(good.any(1, keepdim=True), self.candidates[best],
+                           nominal.clamp(self.candidates.amin(0), self.candidates.amax(0)))
 
     def nominal_foothold(self, state: torch.Tensor, feet_y: torch.Tensor, leg: int) -> torch.Tensor:
         """(N,2) where ``leg`` would land (base yaw frame, relative to the base; m): its place in the
@@ -135,14 +137,6 @@ class HeightmapCrawl(ScriptedCrawl):
         goal_dir = state[:, 24:26]
         offset_b = torch.cat([self.stance_offsets[leg].expand(n, 2) + self.lead_m * goal_dir, torch.zeros(n, 1)], -1)
         return feet_y[..., :2].mean(1) + _yaw_frame_from_base(state, offset_b[:, None])[:, 0, :2]
-
-    def ranked_landing_steps(self, obs, leg: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """The grid's steps for a landing ``leg``, nearest the nominal foothold first: (steps
-        (N,C,2) in the base yaw frame (m), good (N,C) on a flat, safe cell, the nominal step (N,2)),
-        the good ones ranked before the others."""
-        good, miss, nominal_xy = self.landing_grid(obs, leg)
-        order = torch.argsort(torch.where(good, miss, miss + 1e3), dim=1, stable=True)
-        return self.candidates[order], good.gather(1, order), nominal_xy
 
     def landing_grid(self, obs, leg: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Over the grid of candidate steps ``self.candidates`` (C,2) of a landing ``leg``: good (N,C)
