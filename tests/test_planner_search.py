@@ -127,14 +127,6 @@ def test_the_search_baseline_flag_is_refused_where_it_has_no_table(capsys):
     assert "not with --no-baselines" in capsys.readouterr().err
 
 
-def test_plot_plan_draws_the_search_crawl(tmp_path, capsys):
-    out = tmp_path / "search.png"
-    assert main(["plot", "plan", "--terrain", "flat_world", "--section", "flat", "--baseline", "LP-search crawl",
-                 "--out", str(out), "--feasibility", "static"]) == 0
-    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "success" in capsys.readouterr().out
-
-
 @pytest.mark.slow
 def test_the_search_crawl_crosses_temple_ascent_s_gaps_where_the_heightmap_crawl_does_not():
     cfg = default_config("temple_ascent", num_envs=12, seed=SECTION_EVAL_SEED)

@@ -352,10 +352,12 @@ def test_plot_plan_draws_a_crossing_of_one_section(tmp_path, capsys):
 
 def test_plot_plan_draws_a_baseline_and_refuses_an_unknown_one(tmp_path, capsys):
     out = tmp_path / "crawl.png"
-    assert main(["plot", "plan", "--terrain", "flat_world", "--section", "flat", "--baseline", "heightmap crawl",
-                 "--out", str(out), "--feasibility", "static"]) == 0
-    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "phases" in capsys.readouterr().out
+    for baseline in ("heightmap crawl", "LP-search crawl"):
+        out.unlink(missing_ok=True)
+        assert main(["plot", "plan", "--terrain", "flat_world", "--section", "flat", "--baseline", baseline,
+                     "--out", str(out), "--feasibility", "static"]) == 0
+        assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert "success" in capsys.readouterr().out
     assert main(["plot", "plan", "--terrain", "flat_world", "--baseline", "teleport", "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "'teleport' is not a baseline" in err[0] and "'heightmap crawl'" in err[0]
