@@ -72,17 +72,22 @@ class ScriptedCrawl:
         """(N,2) step (base yaw frame, m) of a landing ``leg``; the blind crawl takes the nominal one."""
         return nominal_xy
 
+    def order_position(self, state: torch.Tensor) -> torch.Tensor:
+        """(N,) index into ``CRAWL_ORDER`` of the leg the crawl lifts next, from the observed phase
+        index (two phases per leg: lift, land)."""
+        phase = torch.round(state[:, 28] * self.max_phases).long()    # phases since the start
+        return (phase // 2) % 4
+
     def __call__(self, obs) -> torch.Tensor:
         state = obs["state"]
         n = state.shape[0]
         cfg = self.cfg
         contacts = state[:, 18:22] > 0.5
         goal_dir = state[:, 24:26]                                    # unit xy in the base frame
-        phase = torch.round(state[:, 28] * self.max_phases).long()    # phases since the start
         a = torch.zeros(n, action_dim(cfg))
         four = contacts.all(1)
         # Lift: the next leg in the order (two phases per leg: lift, land).
-        leg = torch.as_tensor(CRAWL_ORDER)[(phase // 2) % 4]
+        leg = torch.as_tensor(CRAWL_ORDER)[self.order_position(state)]
         a[four, 1 + leg[four]] = 1.0                                  # CONTACT_TABLE row 1 + leg: swing it
         # Land: all four feet; the swinging foot steps towards the goal.
         land = ~four

@@ -148,10 +148,14 @@ class PlannerEnv(VecEnv):
         return self._obs
 
     def _observe(self) -> TensorDict:
+        return self.observe(self.phase, self.goal, self.episode_length_buf)
+
+    def observe(self, phase: PhaseBatch, goal: torch.Tensor, phase_index: torch.Tensor) -> TensorDict:
+        """The observation of any M phases (M,) towards ``goal`` (M,3) at ``phase_index`` (M,) on this
+        env's terrain: the env's own, and a model-based planner's look ahead (``planner/search.py``)."""
         cfg = self.cfg
-        hm = self.view.heightmaps(self.phase.position, self.phase.yaw)
-        state = state_vector(self.phase, self.goal, self.episode_length_buf, self.max_episode_length,
-                             cfg.goal_distance_clip_m)
+        hm = self.view.heightmaps(phase.position, phase.yaw)
+        state = state_vector(phase, goal, phase_index, self.max_episode_length, cfg.goal_distance_clip_m)
         return build_observations(hm, state, cfg.heightmap_clip_m)
 
 

@@ -37,7 +37,6 @@ from deepgait_warp.planner.actions import decode_actions, normalised_action
 from deepgait_warp.robot.anymal_b import LEG_NAMES
 from deepgait_warp.planner.baselines import CRAWL_ORDER, HeightmapCrawl, baseline_env_config
 from deepgait_warp.planner.config import ActionConfig
-from deepgait_warp.planner.observations import build_observations, state_vector
 from deepgait_warp.planner.state import PhaseBatch
 from deepgait_warp.transition_status import FEASIBLE
 
@@ -151,12 +150,6 @@ class SearchCrawl(HeightmapCrawl):
         proposal, _ = decode_actions(actions, start, self.env.view.height_at, self.env.cfg.action)
         return start, proposal
 
-    def _observe(self, phase, goal, phase_index):
-        env = self.env
-        hm = env.view.heightmaps(phase.position, phase.yaw)
-        state = state_vector(phase, goal, phase_index, env.max_episode_length, env.cfg.goal_distance_clip_m)
-        return build_observations(hm, state, env.cfg.heightmap_clip_m)
-
     def _check(self, pairs: list) -> list[torch.Tensor]:
         """Feasible (bool) per (start, proposal) pair list entry, all in one LP call."""
         starts, proposals = zip(*pairs)
@@ -172,7 +165,7 @@ class SearchCrawl(HeightmapCrawl):
         lift_pair = self._decode(lifts.reshape(-1, a_dim), env.phase.select(rows), k1)
         lifted = lift_pair[1]
         index = env.episode_length_buf[rows].repeat_interleave(k1) + 1
-        next_obs = self._observe(lifted, env.goal[rows].repeat_interleave(k1, 0), index)
+        next_obs = env.observe(lifted, env.goal[rows].repeat_interleave(k1, 0), index)
         landings = self.landing_variants(next_obs, super().__call__(next_obs))[:, : self.footholds]
         return [lift_pair, self._decode(landings.reshape(-1, a_dim), lifted, self.footholds)]
 
@@ -197,7 +190,7 @@ class SearchCrawl(HeightmapCrawl):
 
         pairs, land = [], None
         if land_rows.numel():
-            land = self.landing_variants(obs, base)[land_rows]
+            land = self.landing_variants(obs[land_rows], base[land_rows])
             pairs.append(self._decode(land.reshape(-1, a_dim), env.phase.select(land_rows), land.shape[1]))
         lifts = self.lift_variants(base[lift_rows]) if lift_rows.numel() else None
         if lifts is not None:
@@ -222,10 +215,8 @@ class SearchCrawl(HeightmapCrawl):
     def _lift_another_leg(self, obs, rows: torch.Tensor, base: torch.Tensor, out: torch.Tensor) -> None:
         """Where no lift of the crawl's leg leaves a landing open: the same search over the other
         three legs' lifts (crawl order after it), written into ``out`` where one is found."""
-        state = obs["state"]
-        phase = torch.round(state[rows, 28] * self.max_phases).long()
         order = torch.as_tensor(CRAWL_ORDER)
-        position = (phase // 2) % 4
+        position = self.order_position(obs["state"][rows])
         lifts = torch.cat([self.lift_variants(self._lift_of(base, order[(position + shift) % 4]))
                            for shift in (1, 2, 3)], 1)      # (m, 3 k1, A)
         ok_lift, ok_ahead = self._check(self._lift_pairs(rows, lifts))
