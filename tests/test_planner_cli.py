@@ -111,3 +111,28 @@ def test_a_shipped_policy_seeds_a_new_run(tmp_path, capsys):
     trained = torch.load(run / "checkpoints" / f"model_{done + 1:05d}.pt", weights_only=False)
     assert "critic_state_dict" in trained and "optimizer_state_dict" in trained
     assert any(not torch.equal(trained["actor_state_dict"][k], v) for k, v in state["actor_state_dict"].items())
+
+
+def test_init_from_a_planner_with_other_step_ranges_is_refused_in_one_line(tmp_path, capsys):
+    """A clone written with 0.45 m foot steps (scripts/clone_crawl.py) seeds a run only where the
+    run decodes its action numbers with the same ranges."""
+    from deepgait_warp.learning.checkpoint import load_checkpoint, save_checkpoint
+    from deepgait_warp.learning.shipped import resolve_policy
+
+    state = load_checkpoint(resolve_policy(None, "planner", "temple_ascent"))
+    table = state["meta"]["env_config"]["planner"]
+    state["meta"]["env_config"]["planner"] = dict(table, action=dict(table["action"], foot_step_x_range_m=[-0.1, 0.45]))
+    wide = tmp_path / "wide.pt"
+    save_checkpoint(wide, state)
+    done = int(state["iteration"])
+    base = ["train", "planner", "--terrain", "temple_ascent", "--num-envs", "4", "--steps-per-env", "2",
+            "--feasibility", "static", "--iterations", str(done + 1), "--init-from", str(wide)]
+    capsys.readouterr()
+    assert main(base + ["--run-dir", str(tmp_path / "refused")]) == 2
+    lines = [l for l in capsys.readouterr().err.splitlines() if l.strip()]
+    assert len(lines) == 1 and "foot_step_x_range_m = [-0.1, 0.45], this run with [-0.1, 0.3]" in lines[0], lines
+    assert not list((tmp_path / "refused").glob("checkpoints/*.pt"))
+    config = tmp_path / "wide.toml"
+    config.write_text("[planner.action]\nfoot_step_x_range_m = [-0.1, 0.45]\n")
+    assert main(base + ["--run-dir", str(tmp_path / "run"), "--config", str(config)]) == 0
+    assert (tmp_path / "run" / "checkpoints" / f"model_{done + 1:05d}.pt").is_file()

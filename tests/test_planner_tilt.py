@@ -97,22 +97,3 @@ def test_policies_decode_as_their_metadata_says():
     cfg = env_config_for({"kind": "planner", "env_config": old}, "temple_ascent", 4, 7)
     assert (cfg.action.attitude_reference, cfg.action.neutral_base_reach) == ("level", "stance")
     assert cfg.action.three_foot_margin_m == 0.0
-
-
-def test_the_clone_script_refuses_bad_input_in_one_line(tmp_path):
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    script = Path(__file__).resolve().parents[1] / "scripts" / "clone_heightmap_crawl.py"
-    planner = Path(__file__).resolve().parents[1] / "deepgait_warp" / "policies" / "planner_temple_ascent.pt"
-    controller = planner.with_name("controller_flat_world.pt")
-    out = tmp_path / "clone.pt"
-    for argv, message in ((["--init", str(controller)], "is a 'controller' checkpoint"),
-                          (["--init", str(planner), "--std", "0"], "--std: 0 is not allowed"),
-                          (["--init", str(planner), "--sections", "moat"], "unknown section 'moat'"),
-                          (["--init", str(planner), "--seed", "7"], "held-out evaluation seed")):
-        run = subprocess.run([sys.executable, str(script), *argv, "--out", str(out)], capture_output=True, text=True)
-        lines = [l for l in run.stderr.splitlines() if "error" in l]
-        assert run.returncode == 2 and len(lines) == 1 and message in lines[0], (argv, run.stderr[-300:])
-    assert not out.exists()

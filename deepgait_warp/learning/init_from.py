@@ -15,7 +15,28 @@ import torch
 
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.learning.checkpoint import load_checkpoint, save_checkpoint
+from deepgait_warp.learning.run_config import env_table_of
 from deepgait_warp.learning.run_dir import RunDir
+
+
+def refuse_other_decoding(checkpoint: str, meta: dict, resolved: dict) -> None:
+    """A planner's action numbers are scaled by its decoding's ranges (``[planner.action]``, e.g.
+    ``foot_step_x_range_m``): a run with other ranges would start from a policy whose steps it
+    misreads. (The decoding rules, e.g. ``attitude_reference``, may change between runs.)"""
+    trained = env_table_of(meta, "planner").get("action") or {}
+    new = env_table_of({"env_config": resolved}, "planner").get("action") or {}
+    scales = [key for key in sorted(trained.keys() & new.keys()) if "_range_" in key or key.endswith("_max_rad")]
+    differing = [key for key in scales if _plain(trained[key]) != _plain(new[key])]
+    if differing:
+        key = differing[0]
+        raise UserInputError(
+            f"--init-from: {checkpoint!r} decodes actions with {key} = {_plain(trained[key])}, this run with "
+            f"{_plain(new[key])} ({len(differing)} field(s) differ: {', '.join(differing)}); set them in "
+            "[planner.action] of --config to the checkpoint's")
+
+
+def _plain(value):
+    return [_plain(v) for v in value] if isinstance(value, (list, tuple)) else value
 
 
 def seed_run_from_checkpoint(checkpoint: str, run_dir: str, resolved: dict, iterations: int, kind: str) -> Path:
@@ -29,6 +50,8 @@ def seed_run_from_checkpoint(checkpoint: str, run_dir: str, resolved: dict, iter
     if state.get("iteration") is None:
         raise UserInputError(f"--init-from: {checkpoint!r} records no iteration count; expected a training "
                              "checkpoint or a shipped policy (deepgait_warp/policies/*.pt)")
+    if kind == "planner":
+        refuse_other_decoding(checkpoint, state["meta"], resolved)
     done = int(state["iteration"])
     if done >= iterations:
         raise UserInputError(f"--iterations: {iterations} is not above the {done} iterations of --init-from")

@@ -1,0 +1,228 @@
+#!/usr/bin/env python
+"""Warm-start a planner actor by cloning a model-based crawl (behaviour cloning + DAgger), for PPO to refine.
+
+    python scripts/clone_crawl.py --init CHECKPOINT.pt --out CLONED.pt [--teacher heightmap|search]
+        [--sections stairs_up,stairs_down,bridge] [--keep usual,SECTION,...] [--envs 256] [--steps 120]
+        [--epochs 30] [--dagger 0] [--seed 0] [--std 0.1]
+
+Teachers (planner/baselines.py, planner/search.py):
+
+- ``heightmap``: the heightmap crawl, rolled out in the checkpoint's own env config (its
+  decoding, so the crawl's actions mean to the actor what they meant to the env);
+- ``search``: the LP-search crawl, which asks the transition LP before it commits and steps up
+  to 0.45 m along x (``search_env_config``). The clone is written with that env config (its
+  action decoding), so it is evaluated and trained in the decoding its teacher used.
+
+The teacher is rolled out on crossings of the given sections and on the terrain's usual
+episodes, recording (observation, teacher action) pairs; the actor's mean is fitted to the
+actions (mean squared error on the clipped action vector; the contact logits regress to the
+teacher's one-hot choice, so their argmax is the teacher's). ``--keep`` names sections (and
+``usual``) where the --init actor labels instead, re-encoded into the teacher's decoding: the
+clone keeps what it already does well there and learns the teacher where it does not. ``--dagger K`` then runs K rounds
+of DAgger: the clone drives (its deterministic actions), the teacher labels the states the clone
+reaches, the pairs are added and the actor refitted, so it learns to recover from its own
+mistakes rather than only to follow the teacher's path. The observation normaliser is kept as
+it is. The output is an actor-only checkpoint like a shipped policy: ``deepgait train planner
+--init-from CLONED.pt`` starts PPO from it with a fresh critic and optimiser. Its action noise
+(the Gaussian's standard deviation, one per action number) is set to ``--std``. Training seeds
+only (``--seed`` + 1000 x collection + 100 x round): the evaluation seed 7 is never used here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import dataclasses
+import time
+
+import torch
+from tensordict import TensorDict
+
+from deepgait_warp.cli_types import int_at_least
+from deepgait_warp.config import to_dict
+from deepgait_warp.errors import UserInputError
+from deepgait_warp.learning.checkpoint import build_actor, load_checkpoint, save_checkpoint
+from deepgait_warp.learning.run_config import env_table_of
+from deepgait_warp.planner.actions import normalised_action, num_contact_logits
+from deepgait_warp.planner.baselines import HeightmapCrawl
+from deepgait_warp.planner.config import load_env_terrain
+from deepgait_warp.planner.env import PlannerEnv
+from deepgait_warp.planner.evaluate import env_config_for
+from deepgait_warp.planner.search import SearchCrawl, search_env_config
+from deepgait_warp.planner.sections import phase_budget, select_sections
+from deepgait_warp.planner.terrain_view import TerrainView
+
+TEACHERS = ("heightmap", "search")
+
+
+def teacher_env_config(teacher: str, cfg):
+    """The env config the teacher's actions are decoded in (and the clone is written with)."""
+    return search_env_config(cfg) if teacher == "search" else cfg
+
+
+def reencode_foot_steps(actions: torch.Tensor, from_cfg, to_cfg) -> torch.Tensor:
+    """Actions decoded in ``from_cfg`` as action numbers of ``to_cfg`` that decode to the same
+    phase; the two decodings may differ only in their foot step ranges."""
+    differing = [f.name for f in dataclasses.fields(from_cfg) if getattr(from_cfg, f.name) != getattr(to_cfg, f.name)
+                 and f.name not in ("foot_step_x_range_m", "foot_step_y_range_m")]
+    if differing:
+        raise ValueError(f"the decodings differ in {differing}; only the foot step ranges may")
+    k = num_contact_logits(from_cfg)
+    out = actions.clone()
+    for offset, name in ((0, "foot_step_x_range_m"), (1, "foot_step_y_range_m")):
+        cols = slice(k + offset, k + 8, 2)
+        (lo, hi), to_range = getattr(from_cfg, name), getattr(to_cfg, name)
+        step_m = lo + 0.5 * (actions[:, cols].clamp(-1.0, 1.0) + 1.0) * (hi - lo)
+        out[:, cols] = normalised_action(step_m, to_range)
+    return out
+
+
+class KeepActor:
+    """The actor being cloned into, frozen as it was: labels in the teacher's decoding for the
+    episodes where it keeps what it already does (``--keep``)."""
+
+    def __init__(self, actor, actor_cfg, teacher_cfg):
+        self.actor = copy.deepcopy(actor).eval()
+        self.actor_cfg, self.teacher_cfg = actor_cfg, teacher_cfg
+
+    def __call__(self, obs) -> torch.Tensor:
+        return reencode_foot_steps(self.actor(obs), self.actor_cfg, self.teacher_cfg)
+
+
+def make_teacher(teacher, env: PlannerEnv):
+    cfg = env.cfg
+    if callable(teacher):
+        return teacher
+    if teacher == "search":
+        return SearchCrawl(cfg.action, env.max_episode_length, cfg.episode.gap_depth_m).bind(env)
+    return HeightmapCrawl(cfg.action, env.max_episode_length, cfg.episode.gap_depth_m)
+
+
+@torch.no_grad()
+def collect(cfg, view, section, steps: int, teacher: str, student=None) -> tuple[TensorDict, torch.Tensor, float]:
+    """(observations, teacher actions, share of episodes ended at the goal) over ``steps`` phases;
+    the env follows the teacher, or ``student`` (DAgger) where one is given."""
+    env = PlannerEnv(cfg, view=view, section=section)
+    label = make_teacher(teacher, env)
+    obs = env.get_observations()
+    observations, actions = [], []
+    ended = succeeded = 0
+    for _ in range(steps):
+        a = label(obs)
+        observations.append(obs.clone())
+        actions.append(a.clone())
+        obs, _, dones, extras = env.step(a if student is None else student(obs))
+        ended += int(dones.sum())
+        succeeded += int(extras["episode"]["success"].sum())
+    return torch.cat(observations), torch.cat(actions), succeeded / max(ended, 1)
+
+
+def fit(actor, obs, target, epochs: int, t0: float, label: str) -> None:
+    actor.train()
+    optimiser = torch.optim.Adam(actor.parameters(), lr=1e-3)
+    n = len(target)
+    for epoch in range(epochs):
+        order = torch.randperm(n)
+        total = 0.0
+        for start in range(0, n, 1024):
+            idx = order[start:start + 1024]
+            loss = ((actor(obs[idx]) - target[idx]) ** 2).mean()
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            total += loss.item() * len(idx)
+        if epoch == 0 or epoch + 1 == epochs or (epoch + 1) % 10 == 0:
+            print(f"{label} epoch {epoch + 1}/{epochs}: loss {total / n:.4f} ({time.perf_counter() - t0:.0f} s)", flush=True)
+    actor.eval()
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--init", required=True, help="planner checkpoint whose actor (architecture, normaliser, env config) is cloned into")
+    parser.add_argument("--out", required=True, help="the actor-only checkpoint to write (.pt)")
+    parser.add_argument("--teacher", default="heightmap", help=f"one of {', '.join(TEACHERS)} (default heightmap)")
+    parser.add_argument("--sections", default="stairs_up,stairs_down,bridge",
+                        help="sections whose crossings are collected, comma-separated (a name twice: twice the data)")
+    parser.add_argument("--keep", default="",
+                        help="sections (and 'usual' for the terrain's usual episodes) labelled by the --init actor "
+                             "itself rather than the teacher, so the clone keeps what it does there (default none)")
+    parser.add_argument("--envs", type=int_at_least(1), default=256)
+    parser.add_argument("--steps", type=int_at_least(1), default=120)
+    parser.add_argument("--epochs", type=int_at_least(1), default=30)
+    parser.add_argument("--dagger", type=int_at_least(0), default=0, help="DAgger rounds after the first fit (default 0)")
+    parser.add_argument("--seed", type=int_at_least(0), default=0)
+    parser.add_argument("--std", type=float, default=0.1, help="action noise of the cloned actor for PPO (default 0.1)")
+    args = parser.parse_args()
+    if args.seed == 7:
+        parser.error("--seed: 7 is the held-out evaluation seed; expected another")
+    if args.teacher not in TEACHERS:
+        parser.error(f"--teacher: {args.teacher!r} is not allowed; expected one of {', '.join(TEACHERS)}")
+    if not args.std > 0.0:
+        parser.error(f"--std: {args.std:g} is not allowed; expected a positive standard deviation")
+    if not args.out.endswith(".pt"):
+        parser.error(f"--out: {args.out!r} must end in .pt")
+    try:
+        state = load_checkpoint(args.init)
+        if state["meta"].get("kind") != "planner":
+            raise UserInputError(f"--init: {args.init!r} is a {state['meta'].get('kind')!r} checkpoint; expected a planner one")
+        section_names = [s.strip() for s in args.sections.split(",") if s.strip()]
+        terrain = load_env_terrain(env_config_for(state["meta"], env_table_of(state["meta"], "planner")["terrain"], 1, 0))
+        for name in section_names:
+            select_sections(terrain, name)
+        keep = {s.strip() for s in args.keep.split(",") if s.strip()}
+        for name in keep - {"usual"}:
+            if name not in section_names:
+                raise UserInputError(f"--keep: {name!r} is not one of --sections ({args.sections}) or 'usual'")
+    except UserInputError as exc:
+        parser.exit(2, f"{parser.prog}: error: {exc}\n")
+    meta = state["meta"]
+    terrain_name = env_table_of(meta, "planner")["terrain"]
+    torch.manual_seed(args.seed)
+    t0 = time.perf_counter()
+    base = teacher_env_config(args.teacher, env_config_for(meta, terrain_name, args.envs, args.seed))
+    terrain = load_env_terrain(base)
+    view = TerrainView(terrain, device=base.device)
+    episodes = [(None, base)]
+    for name in section_names:
+        for section in select_sections(terrain, name):
+            ep = base.episode
+            budget = phase_budget(section, ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)
+            episodes.append((section, dataclasses.replace(base, episode=dataclasses.replace(ep, max_phases=budget))))
+
+    actor = build_actor(meta)
+    actor.load_state_dict(state["actor_state_dict"])
+    actor.eval()
+    keeper = KeepActor(actor, env_config_for(meta, terrain_name, 1, args.seed).action, base.action) if keep else None
+    obs_parts, target_parts = [], []
+    for round_index in range(args.dagger + 1):
+        student = None if round_index == 0 else actor
+        for index, (section, cfg) in enumerate(episodes):
+            # each collection draws its own episodes (a section named twice is twice the data, not a copy)
+            seed = args.seed + 1000 * index + 100 * round_index
+            name = section.name if section else "usual"
+            labeller = keeper if name in keep else args.teacher
+            obs, target, esr = collect(dataclasses.replace(cfg, seed=seed), view, section, args.steps, labeller, student)
+            obs_parts.append(obs)
+            target_parts.append(target.clamp(-1.0, 1.0))
+            driver = "labeller" if student is None else "clone"
+            print(f"round {round_index}: {name} episodes labelled by {'--init' if name in keep else args.teacher}: "
+                  f"{len(target)} pairs, {driver} drove, {100 * esr:.1f} % of ended episodes at the goal ({time.perf_counter() - t0:.0f} s)", flush=True)
+        fit(actor, torch.cat(obs_parts), torch.cat(target_parts), args.epochs, t0, f"round {round_index}")
+    n = sum(len(t) for t in target_parts)
+    with torch.no_grad():
+        log_std = dict(actor.named_parameters())["distribution.log_std_param"]
+        log_std.fill_(float(torch.log(torch.tensor(args.std))))
+    cloned_meta = dict(meta, cloned_from=f"{args.teacher} crawl", clone_sections=args.sections, clone_seed=args.seed,
+                       clone_std=args.std, clone_pairs=n, clone_dagger_rounds=args.dagger, clone_keep=args.keep, init_from=str(args.init))
+    settings = dict(meta.get("env_config") or {})
+    planner_table = dict(env_table_of(meta, "planner"), action=to_dict(base.action))
+    cloned_meta["env_config"] = dict(settings, planner=planner_table) if isinstance(settings.get("planner"), dict) else planner_table
+    save_checkpoint(args.out, {"actor_state_dict": actor.state_dict(), "meta": cloned_meta,
+                               "iteration": state.get("iteration")})
+    print(f"wrote {args.out}: {n} pairs, {args.dagger} DAgger rounds, {args.epochs} epochs per fit, "
+          f"{time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

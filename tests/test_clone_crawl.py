@@ -1,0 +1,126 @@
+"""scripts/clone_crawl.py: a planner actor cloned from a model-based crawl (behaviour cloning, DAgger)."""
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "scripts" / "clone_crawl.py"
+PLANNER = ROOT / "deepgait_warp" / "policies" / "planner_temple_ascent.pt"
+
+
+def load_script():
+    spec = importlib.util.spec_from_file_location("clone_crawl", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_clone_script_refuses_bad_input_in_one_line(tmp_path):
+    controller = PLANNER.with_name("controller_flat_world.pt")
+    out = tmp_path / "clone.pt"
+    for argv, message in ((["--init", str(controller)], "is a 'controller' checkpoint"),
+                          (["--init", str(PLANNER), "--std", "0"], "--std: 0 is not allowed"),
+                          (["--init", str(PLANNER), "--sections", "moat"], "unknown section 'moat'"),
+                          (["--init", str(PLANNER), "--teacher", "oracle"], "--teacher: 'oracle' is not allowed"),
+                          (["--init", str(PLANNER), "--sections", "gaps", "--keep", "bridge"], "--keep: 'bridge' is not one of"),
+                          (["--init", str(PLANNER), "--seed", "7"], "held-out evaluation seed")):
+        run = subprocess.run([sys.executable, str(SCRIPT), *argv, "--out", str(out)], capture_output=True, text=True)
+        lines = [l for l in run.stderr.splitlines() if "error" in l]
+        assert run.returncode == 2 and len(lines) == 1 and message in lines[0], (argv, run.stderr[-300:])
+    assert not out.exists()
+
+
+def test_a_fit_to_the_search_crawl_moves_the_actor_towards_its_actions():
+    from deepgait_warp.learning.checkpoint import build_actor, load_checkpoint
+    from deepgait_warp.planner.config import load_env_terrain
+    from deepgait_warp.planner.evaluate import env_config_for
+    from deepgait_warp.planner.sections import select_sections
+    from deepgait_warp.planner.terrain_view import TerrainView
+
+    clone = load_script()
+    state = load_checkpoint(PLANNER)
+    cfg = clone.teacher_env_config("search", env_config_for(state["meta"], "temple_ascent", 8, 3))
+    assert cfg.action.foot_step_x_range_m[1] == pytest.approx(0.45)
+    terrain = load_env_terrain(cfg)
+    torch.manual_seed(0)
+    obs, target, _ = clone.collect(cfg, TerrainView(terrain), select_sections(terrain, "gaps")[0], 4, "search")
+    target = target.clamp(-1.0, 1.0)
+    actor = build_actor(state["meta"])
+    actor.load_state_dict(state["actor_state_dict"])
+    actor.eval()
+    with torch.no_grad():
+        before = ((actor(obs) - target) ** 2).mean().item()
+    clone.fit(actor, obs, target, 40, 0.0, "test")
+    with torch.no_grad():
+        after = ((actor(obs) - target) ** 2).mean().item()
+    assert after < 0.5 * before, (before, after)
+
+
+def test_the_clone_is_written_with_its_teachers_decoding_and_evaluates_in_it(tmp_path):
+    from deepgait_warp.learning.checkpoint import load_checkpoint
+    from deepgait_warp.learning.run_config import env_table_of
+    from deepgait_warp.planner.evaluate import env_config_for
+
+    out = tmp_path / "clone.pt"
+    run = subprocess.run([sys.executable, str(SCRIPT), "--init", str(PLANNER), "--out", str(out), "--teacher", "search",
+                          "--sections", "gaps", "--keep", "usual", "--envs", "4", "--steps", "2", "--epochs", "1", "--dagger", "1",
+                          "--seed", "1"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr[-500:]
+    meta = load_checkpoint(out)["meta"]
+    shipped = load_checkpoint(PLANNER)["meta"]
+    assert meta["cloned_from"] == "search crawl" and meta["clone_dagger_rounds"] == 1 and meta["clone_keep"] == "usual"
+    assert meta["clone_pairs"] == 2 * 2 * 4 * 2            # rounds x collections (usual, gaps) x envs x steps
+    assert env_table_of(meta, "planner")["action"]["foot_step_x_range_m"] == [-0.1, 0.45]
+    assert env_config_for(meta, "temple_ascent", 2, 7).action.foot_step_x_range_m == (-0.1, 0.45)
+    # everything but the action decoding is the shipped planner's
+    assert ({k: v for k, v in env_table_of(meta, "planner").items() if k != "action"}
+            == {k: v for k, v in env_table_of(shipped, "planner").items() if k != "action"})
+
+
+def test_reencoded_actions_decode_to_the_same_phase_in_the_longer_step_range():
+    import dataclasses
+
+    from deepgait_warp.learning.checkpoint import load_checkpoint
+    from deepgait_warp.planner.actions import decode_actions
+    from deepgait_warp.planner.env import PlannerEnv
+    from deepgait_warp.planner.evaluate import env_config_for
+    from deepgait_warp.planner.search import search_env_config
+
+    clone = load_script()
+    cfg = env_config_for(load_checkpoint(PLANNER)["meta"], "temple_ascent", 16, 3)
+    wide = search_env_config(cfg)
+    env = PlannerEnv(cfg)
+    torch.manual_seed(0)
+    actions = torch.randn(16, env.num_actions) * 0.7
+    moved = clone.reencode_foot_steps(actions, cfg.action, wide.action)
+    assert not torch.allclose(moved, actions)
+    before, _ = decode_actions(actions, env.phase, env.view.height_at, cfg.action)
+    after, _ = decode_actions(moved, env.phase, env.view.height_at, wide.action)
+    assert torch.allclose(before.feet, after.feet, atol=1e-5)
+    assert torch.equal(before.contacts, after.contacts)
+    with pytest.raises(ValueError, match="base_height_range_m"):
+        clone.reencode_foot_steps(actions, cfg.action,
+                                  dataclasses.replace(wide.action, base_height_range_m=(-0.1, 0.1)))
+
+
+def test_the_clone_diagnosis_reports_agreement_and_endings(tmp_path):
+    import json
+
+    script = ROOT / "scripts" / "diagnose_clone.py"
+    run = subprocess.run([sys.executable, str(script), "--policy", str(PLANNER), "--envs", "4", "--steps", "3"],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr[-500:]
+    report = json.loads(run.stdout)
+    assert report["phases"] == 12 and 0.0 <= report["contact_agreement"] <= 1.0
+    # the shipped planner decodes 0.3 m steps; the search is asked in that decoding
+    assert report["step_x_range_m"] == [-0.1, 0.3] and len(report["mean_square_difference"]) == 10
+    assert set(report["refused"]) == {"lift", "landing", "landing feet in a gap"}
+    bad = subprocess.run([sys.executable, str(script), "--policy", str(PLANNER), "--section", "moat"],
+                         capture_output=True, text=True)
+    lines = [l for l in bad.stderr.splitlines() if "error" in l]
+    assert bad.returncode == 2 and len(lines) == 1 and "unknown section 'moat'" in lines[0], bad.stderr[-300:]
