@@ -117,8 +117,8 @@ def test_the_clone_diagnosis_reports_agreement_and_endings(tmp_path):
     assert run.returncode == 0, run.stderr[-500:]
     report = json.loads(run.stdout)
     assert report["phases"] == 12 and 0.0 <= report["contact_agreement"] <= 1.0
-    # the shipped planner decodes 0.3 m steps; the search is asked in that decoding
-    assert report["step_x_range_m"] == [-0.1, 0.3] and len(report["mean_square_difference"]) == 10
+    # the search is asked in the policy's own decoding (the shipped Temple-Ascent planner: 0.45 m steps)
+    assert report["step_x_range_m"] == [-0.1, 0.45] and len(report["mean_square_difference"]) == 10
     assert set(report["refused"]) == {"lift", "landing", "landing feet in a gap"}
     bad = subprocess.run([sys.executable, str(script), "--policy", str(PLANNER), "--section", "moat"],
                          capture_output=True, text=True)

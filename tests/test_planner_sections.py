@@ -129,14 +129,14 @@ def test_section_table_as_json_on_a_held_out_seed(capsys):
 # Regression floors for the shipped planners, per section (held-out seed, LP transitions). They
 # sit a few points under the measured figures at 300 episodes (docs/results.md, "Stairs in the
 # LP": 100 % flat; Random-Stairs steps up / down / level 99.7 / 100 / 100 % after its fine-tuning
-# under the base-frame CoM box, "The Random-Stairs planner fine-tuned on crossings"; Temple-Ascent stairs up / down and bridge 91.0 / 93.7 / 94.3 % with
-# the three-foot support margin, "Why the hierarchy falls on Temple-Ascent"),
+# under the base-frame CoM box, "The Random-Stairs planner fine-tuned on crossings"; Temple-Ascent stairs up / down and bridge 98.0 / 96.0 / 95.7 %
+# with 0.45 m steps, "The LP-search crawl cloned into the Temple-Ascent planner"),
 # so a change that costs a policy its crossings fails CI. Temple-Ascent's gaps and stepping
 # stones are at 0 % and have no floor yet.
 SECTION_ESR_FLOORS = {
     "flat_world": {"flat": 0.95},
     "random_stairs": {"step_up": 0.95, "step_down": 0.95, "step_level": 0.95},
-    "temple_ascent": {"stairs_up": 0.87, "stairs_down": 0.87, "bridge": 0.87},
+    "temple_ascent": {"stairs_up": 0.92, "stairs_down": 0.92, "bridge": 0.92},
 }
 
 
