@@ -49,7 +49,7 @@ from deepgait_warp.planner.config import load_env_terrain
 from deepgait_warp.planner.env import PlannerEnv
 from deepgait_warp.planner.evaluate import env_config_for
 from deepgait_warp.planner.search import SearchCrawl, search_env_config
-from deepgait_warp.planner.sections import phase_budget, select_sections
+from deepgait_warp.planner.sections import select_sections, with_phase_budget
 from deepgait_warp.planner.terrain_view import TerrainView
 
 TEACHERS = ("heightmap", "search")
@@ -185,9 +185,7 @@ def main() -> int:
     episodes = [(None, base)]
     for name in section_names:
         for section in select_sections(terrain, name):
-            ep = base.episode
-            budget = phase_budget(section, ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)
-            episodes.append((section, dataclasses.replace(base, episode=dataclasses.replace(ep, max_phases=budget))))
+            episodes.append((section, with_phase_budget(base, section)))
 
     actor = build_actor(meta)
     actor.load_state_dict(state["actor_state_dict"])

@@ -18,7 +18,6 @@ seed 10 is a selection seed, not the held-out evaluation seed 7.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 
 import torch
@@ -33,7 +32,7 @@ from deepgait_warp.planner.env import PlannerEnv
 from deepgait_warp.planner.evaluate import env_config_for
 from deepgait_warp.planner.policy import load_planner_policy
 from deepgait_warp.planner.search import SearchCrawl
-from deepgait_warp.planner.sections import phase_budget, select_sections
+from deepgait_warp.planner.sections import select_sections, with_phase_budget
 from deepgait_warp.planner.terrain_view import TerrainView
 
 
@@ -92,9 +91,7 @@ def main() -> int:
             policy = load_planner_policy(args.policy)
             cfg = env_config_for(policy.meta, args.terrain, args.envs, args.seed)
             section = select_sections(load_env_terrain(cfg), args.section)[0]
-            ep = cfg.episode
-            budget = phase_budget(section, ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)
-            cfg = dataclasses.replace(cfg, episode=dataclasses.replace(ep, max_phases=budget))
+            cfg = with_phase_budget(cfg, section)
             result = diagnose(policy, cfg, section, args.steps)
     except UserInputError as exc:
         parser.exit(2, f"{parser.prog}: error: {exc}\n")

@@ -13,7 +13,7 @@ from deepgait_warp.planner.config import default_config, load_env_terrain
 from deepgait_warp.planner.env import PlannerEnv
 from deepgait_warp.planner.evaluate import SECTION_EVAL_SEED, evaluate_policy
 from deepgait_warp.planner.search import SEARCH_STEP_X_RANGE_M, SearchCrawl, search_baseline, search_env_config
-from deepgait_warp.planner.sections import phase_budget, select_sections
+from deepgait_warp.planner.sections import select_sections, with_phase_budget
 from deepgait_warp.planner.terrain_view import TerrainView
 from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE
 
@@ -132,9 +132,7 @@ def test_the_search_crawl_crosses_temple_ascent_s_gaps_where_the_heightmap_crawl
     cfg = default_config("temple_ascent", num_envs=12, seed=SECTION_EVAL_SEED)
     view = TerrainView(load_env_terrain(cfg))
     (section,) = select_sections(view.terrain, "gaps")
-    ep = cfg.episode
-    cfg = dataclasses.replace(cfg, episode=dataclasses.replace(
-        ep, max_phases=phase_budget(section, ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)))
+    cfg = with_phase_budget(cfg, section)
     search, search_cfg = search_baseline(cfg, cfg.episode.max_phases)
     found = evaluate_policy(search, search_cfg, PlannerEnv(search_cfg, view=view, section=section))
     crawl_cfg = baseline_env_config(cfg)

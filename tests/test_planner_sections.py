@@ -1,6 +1,5 @@
 """Planner episodes by terrain section (issue 12): table, geometry, baselines, CLI."""
 
-import dataclasses
 import json
 
 import pytest
@@ -170,15 +169,13 @@ def test_the_heightmap_crawl_climbs_and_descends_temple_ascents_stairs():
     planner crosses the flights of stairs that no planner crossed with the level box (0 %)."""
     from deepgait_warp.planner.baselines import HeightmapCrawl, baseline_env_config
     from deepgait_warp.planner.config import load_env_terrain
-    from deepgait_warp.planner.sections import phase_budget, select_sections
+    from deepgait_warp.planner.sections import select_sections, with_phase_budget
 
     for name, floor in CRAWL_ESR_FLOORS.items():
         cfg = baseline_env_config(default_config("temple_ascent", num_envs=100, seed=SECTION_EVAL_SEED))
         (section,) = select_sections(load_env_terrain(cfg), name)
-        ep = cfg.episode
-        budget = phase_budget(section, ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)
-        cfg = dataclasses.replace(cfg, episode=dataclasses.replace(ep, max_phases=budget))
-        crawl = HeightmapCrawl(cfg.action, budget, ep.gap_depth_m)
+        cfg = with_phase_budget(cfg, section)
+        crawl = HeightmapCrawl(cfg.action, cfg.episode.max_phases, cfg.episode.gap_depth_m)
         result = evaluate_policy(crawl, cfg, PlannerEnv(cfg, section=section))
         assert result["esr"] >= floor, (name, result["esr"])
 

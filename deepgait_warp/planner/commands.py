@@ -252,16 +252,14 @@ def cmd_plot(args) -> int:
         from deepgait_warp.planner.config import load_env_terrain
         from deepgait_warp.planner.env import PlannerEnv
         from deepgait_warp.planner.evaluate import SECTION_EVAL_SEED
-        from deepgait_warp.planner.sections import phase_budget, select_sections
+        from deepgait_warp.planner.sections import select_sections, with_phase_budget
 
         if args.section == "all":
             raise UserInputError("--section: one section (its name) per plot, not 'all'")
         args.seed = SECTION_EVAL_SEED if args.seed is None else args.seed
         path, policy, cfg = _policy_and_config(args, 1)
         (section,) = select_sections(load_env_terrain(cfg), args.section)
-        ep = cfg.episode
-        budget = phase_budget(section, ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)
-        cfg = dataclasses.replace(cfg, episode=dataclasses.replace(ep, max_phases=budget))
+        cfg = with_phase_budget(cfg, section)
     else:
         args.seed = 0 if args.seed is None else args.seed
         path, policy, cfg = _policy_and_config(args, 1)

@@ -202,6 +202,16 @@ def phase_budget(section: Section, max_phases: int, goal_distance_range_m, succe
     return max(max_phases, math.ceil(max_phases * walk_m / train_walk_m))
 
 
+def with_phase_budget(cfg, section: Section):
+    """The env config ``cfg`` (a PlannerEnvConfig) with the section's phase budget as its
+    episodes' ``max_phases``."""
+    import dataclasses
+
+    ep = cfg.episode
+    budget = phase_budget(section, ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)
+    return dataclasses.replace(cfg, episode=dataclasses.replace(ep, max_phases=budget))
+
+
 # --- sampling ------------------------------------------------------------------------------
 def _strip_rects(c: Crossing, near_far_m, before: bool) -> np.ndarray:
     """(4,) xy rect (xmin, ymin, xmax, ymax) of base positions ``near_far_m`` before the entry / past the exit edge."""
