@@ -43,7 +43,7 @@ from deepgait_warp.config import to_dict
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.learning.checkpoint import build_actor, load_checkpoint, save_checkpoint
 from deepgait_warp.learning.run_config import env_table_of
-from deepgait_warp.planner.actions import normalised_action, num_contact_logits
+from deepgait_warp.planner.actions import decoding_differences_beyond_foot_steps, reencode_foot_steps
 from deepgait_warp.planner.baselines import HeightmapCrawl
 from deepgait_warp.planner.config import load_env_terrain
 from deepgait_warp.planner.env import PlannerEnv
@@ -58,23 +58,6 @@ TEACHERS = ("heightmap", "search")
 def teacher_env_config(teacher: str, cfg):
     """The env config the teacher's actions are decoded in (and the clone is written with)."""
     return search_env_config(cfg) if teacher == "search" else cfg
-
-
-def reencode_foot_steps(actions: torch.Tensor, from_cfg, to_cfg) -> torch.Tensor:
-    """Actions decoded in ``from_cfg`` as action numbers of ``to_cfg`` that decode to the same
-    phase; the two decodings may differ only in their foot step ranges."""
-    differing = [f.name for f in dataclasses.fields(from_cfg) if getattr(from_cfg, f.name) != getattr(to_cfg, f.name)
-                 and f.name not in ("foot_step_x_range_m", "foot_step_y_range_m")]
-    if differing:
-        raise ValueError(f"the decodings differ in {differing}; only the foot step ranges may")
-    k = num_contact_logits(from_cfg)
-    out = actions.clone()
-    for offset, name in ((0, "foot_step_x_range_m"), (1, "foot_step_y_range_m")):
-        cols = slice(k + offset, k + 8, 2)
-        (lo, hi), to_range = getattr(from_cfg, name), getattr(to_cfg, name)
-        step_m = lo + 0.5 * (actions[:, cols].clamp(-1.0, 1.0) + 1.0) * (hi - lo)
-        out[:, cols] = normalised_action(step_m, to_range)
-    return out
 
 
 class KeepActor:
@@ -99,9 +82,10 @@ def make_teacher(teacher, env: PlannerEnv):
 
 
 @torch.no_grad()
-def collect(cfg, view, section, steps: int, teacher: str, student=None) -> tuple[TensorDict, torch.Tensor, float]:
+def collect(cfg, view, section, steps: int, teacher, student=None) -> tuple[TensorDict, torch.Tensor, float]:
     """(observations, teacher actions, share of episodes ended at the goal) over ``steps`` phases;
-    the env follows the teacher, or ``student`` (DAgger) where one is given."""
+    ``teacher`` is one of TEACHERS or a callable labeller (``KeepActor``); the env follows the
+    teacher, or ``student`` (DAgger) where one is given."""
     env = PlannerEnv(cfg, view=view, section=section)
     label = make_teacher(teacher, env)
     obs = env.get_observations()
@@ -173,13 +157,18 @@ def main() -> int:
         for name in keep - {"usual"}:
             if name not in section_names:
                 raise UserInputError(f"--keep: {name!r} is not one of --sections ({args.sections}) or 'usual'")
+        meta = state["meta"]
+        terrain_name = env_table_of(meta, "planner")["terrain"]
+        own = env_config_for(meta, terrain_name, args.envs, args.seed)
+        base = teacher_env_config(args.teacher, own)
+        differing = decoding_differences_beyond_foot_steps(own.action, base.action)
+        if keep and differing:
+            raise UserInputError(f"--keep: {args.init!r} decodes {', '.join(differing)} otherwise than the "
+                                 f"{args.teacher} crawl, so its actions cannot label for it; expected no --keep")
     except UserInputError as exc:
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
-    meta = state["meta"]
-    terrain_name = env_table_of(meta, "planner")["terrain"]
     torch.manual_seed(args.seed)
     t0 = time.perf_counter()
-    base = teacher_env_config(args.teacher, env_config_for(meta, terrain_name, args.envs, args.seed))
     terrain = load_env_terrain(base)
     view = TerrainView(terrain, device=base.device)
     episodes = [(None, base)]
@@ -190,7 +179,7 @@ def main() -> int:
     actor = build_actor(meta)
     actor.load_state_dict(state["actor_state_dict"])
     actor.eval()
-    keeper = KeepActor(actor, env_config_for(meta, terrain_name, 1, args.seed).action, base.action) if keep else None
+    keeper = KeepActor(actor, own.action, base.action) if keep else None
     obs_parts, target_parts = [], []
     for round_index in range(args.dagger + 1):
         student = None if round_index == 0 else actor

@@ -28,7 +28,10 @@ def test_the_clone_script_refuses_bad_input_in_one_line(tmp_path):
                           (["--init", str(PLANNER), "--sections", "moat"], "unknown section 'moat'"),
                           (["--init", str(PLANNER), "--teacher", "oracle"], "--teacher: 'oracle' is not allowed"),
                           (["--init", str(PLANNER), "--sections", "gaps", "--keep", "bridge"], "--keep: 'bridge' is not one of"),
-                          (["--init", str(PLANNER), "--seed", "7"], "held-out evaluation seed")):
+                          (["--init", str(PLANNER), "--seed", "7"], "held-out evaluation seed"),
+                          # the flat planner decodes its attitude from the level, the search from the ground
+                          (["--init", str(PLANNER.with_name("planner_flat_world.pt")), "--teacher", "search",
+                            "--sections", "flat", "--keep", "usual"], "attitude_reference")):
         run = subprocess.run([sys.executable, str(SCRIPT), *argv, "--out", str(out)], capture_output=True, text=True)
         lines = [l for l in run.stderr.splitlines() if "error" in l]
         assert run.returncode == 2 and len(lines) == 1 and message in lines[0], (argv, run.stderr[-300:])
@@ -86,26 +89,24 @@ def test_reencoded_actions_decode_to_the_same_phase_in_the_longer_step_range():
     import dataclasses
 
     from deepgait_warp.learning.checkpoint import load_checkpoint
-    from deepgait_warp.planner.actions import decode_actions
+    from deepgait_warp.planner.actions import decode_actions, reencode_foot_steps
     from deepgait_warp.planner.env import PlannerEnv
     from deepgait_warp.planner.evaluate import env_config_for
     from deepgait_warp.planner.search import search_env_config
 
-    clone = load_script()
-    cfg = env_config_for(load_checkpoint(PLANNER)["meta"], "temple_ascent", 16, 3)
-    wide = search_env_config(cfg)
-    env = PlannerEnv(cfg)
+    wide = search_env_config(env_config_for(load_checkpoint(PLANNER)["meta"], "temple_ascent", 16, 3))
+    narrow = dataclasses.replace(wide.action, foot_step_x_range_m=(-0.1, 0.3))
+    env = PlannerEnv(wide)
     torch.manual_seed(0)
     actions = torch.randn(16, env.num_actions) * 0.7
-    moved = clone.reencode_foot_steps(actions, cfg.action, wide.action)
+    moved = reencode_foot_steps(actions, narrow, wide.action)
     assert not torch.allclose(moved, actions)
-    before, _ = decode_actions(actions, env.phase, env.view.height_at, cfg.action)
+    before, _ = decode_actions(actions, env.phase, env.view.height_at, narrow)
     after, _ = decode_actions(moved, env.phase, env.view.height_at, wide.action)
     assert torch.allclose(before.feet, after.feet, atol=1e-5)
     assert torch.equal(before.contacts, after.contacts)
     with pytest.raises(ValueError, match="base_height_range_m"):
-        clone.reencode_foot_steps(actions, cfg.action,
-                                  dataclasses.replace(wide.action, base_height_range_m=(-0.1, 0.1)))
+        reencode_foot_steps(actions, narrow, dataclasses.replace(wide.action, base_height_range_m=(-0.1, 0.1)))
 
 
 def test_the_clone_diagnosis_reports_agreement_and_endings(tmp_path):

@@ -27,6 +27,8 @@ it.
 
 from __future__ import annotations
 
+import dataclasses
+
 from typing import Callable
 
 import torch
@@ -80,6 +82,31 @@ def normalised_action(value: torch.Tensor, rng: tuple[float, float]) -> torch.Te
     """The inverse of the decoder's affine map: physical value -> action number in [-1, 1]."""
     lo, hi = rng
     return (2.0 * (value - lo) / (hi - lo) - 1.0).clamp(-1.0, 1.0)
+
+
+FOOT_STEP_RANGES = ("foot_step_x_range_m", "foot_step_y_range_m")
+
+
+def decoding_differences_beyond_foot_steps(from_cfg: ActionConfig, to_cfg: ActionConfig) -> list[str]:
+    """Fields other than the foot step ranges in which two decodings differ."""
+    return [f.name for f in dataclasses.fields(from_cfg)
+            if f.name not in FOOT_STEP_RANGES and getattr(from_cfg, f.name) != getattr(to_cfg, f.name)]
+
+
+def reencode_foot_steps(actions: torch.Tensor, from_cfg: ActionConfig, to_cfg: ActionConfig) -> torch.Tensor:
+    """(N, A) actions decoded in ``from_cfg`` as the action numbers of ``to_cfg`` that decode to the
+    same phase (steps outside ``to_cfg``'s ranges clipped to them); the two decodings may differ
+    only in their foot step ranges."""
+    differing = decoding_differences_beyond_foot_steps(from_cfg, to_cfg)
+    if differing:
+        raise ValueError(f"the decodings differ in {differing}; only the foot step ranges may")
+    k = num_contact_logits(from_cfg)
+    out = actions.clone()
+    for offset, name in enumerate(FOOT_STEP_RANGES):
+        cols = slice(k + offset, k + 8, 2)          # the x (y) step numbers of the four feet
+        step_m = _affine(actions[:, cols].clamp(-1.0, 1.0), getattr(from_cfg, name))
+        out[:, cols] = normalised_action(step_m, getattr(to_cfg, name))
+    return out
 
 
 def decode_actions(
