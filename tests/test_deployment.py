@@ -239,6 +239,48 @@ def test_the_planner_walks_the_robots_on_their_measured_state():
     assert (h.outcome[walking] == RUNNING).any() or (h.outcome == REACHED).any()
 
 
+def test_a_deployed_search_crawl_plans_against_the_robots_measured_phases_and_the_lp():
+    """The LP-search crawl needs its env; in deployment it is bound, at every replan, to the
+    replanned robots' measured phases, their goals and phases used, and checks its candidates with
+    the deployment's own transition check."""
+    from deepgait_warp.controller.planned_base import PlannedBaseController
+    from deepgait_warp.deployment.evaluate import planner_env_config, planner_for
+    from deepgait_warp.deployment.hierarchy import Hierarchy
+    from deepgait_warp.planner.config import default_config
+    from deepgait_warp.planner.env import PlannerEnv
+    from deepgait_warp.planner.search import PlanningContext, SearchCrawl
+
+    cfg = planner_env_config("search_crawl", default_config("flat_world", num_envs=3, seed=4))
+    penv = PlannerEnv(cfg)
+    search = planner_for("search_crawl", None, cfg.action, 10, cfg.episode.gap_depth_m)
+    assert isinstance(search, SearchCrawl)
+    bound = []
+    bind = search.bind
+    search.bind = lambda context: bound.append(context) or bind(context)
+    calls = []
+
+    def transition(prev, nxt):
+        calls.append(prev.num)
+        return penv.transition(prev, nxt)
+
+    h = Hierarchy(search, PlannedBaseController(), cfg, penv.view, transition, penv.phase.clone(), penv.goal.clone(), 10,
+                  seed=4)
+    for _ in range(150):
+        before = h.phases_used.clone()
+        h.step()
+        if bound and bool((h.phases_used > before).any()):
+            context = bound[-1]
+            rows = (h.phases_used > before).nonzero().squeeze(1)
+            assert isinstance(context, PlanningContext) and context.num_envs == rows.numel()
+            # its phases are the robots' as measured when they entered their phase
+            measured = h.env.state.base_pos_w[rows]
+            assert float((context.phase.position - measured).norm(dim=1).max()) < 0.05
+            assert torch.equal(context.episode_length_buf, before[rows])
+    assert bound and (h.phases_used >= 2).all()
+    assert search.lp_cases > 10 * int(h.phases_used.sum())   # candidates and look ahead, not one check per phase
+    assert sum(calls) >= search.lp_cases
+
+
 def test_planner_and_controller_meet_only_in_deployment():
     def imports(folder: str) -> set[str]:
         found = set()

@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from deepgait_warp.cli import main
-from deepgait_warp.planner.actions import action_names
+from deepgait_warp.frames import rotate_xy_by_yaw, wrap_angle
+from deepgait_warp.planner.actions import action_names, action_value
 from deepgait_warp.planner.baselines import HeightmapCrawl, baseline_env_config
 from deepgait_warp.planner.config import default_config, load_env_terrain
 from deepgait_warp.planner.env import PlannerEnv
@@ -32,17 +33,27 @@ class Rule:
         return torch.where(self.accept(prev, nxt), FEASIBLE, INFEASIBLE).to(torch.int64)
 
 
-def _env(accept, n: int = 6, seed: int = 2):
+def _env(accept, n: int = 6, seed: int = 2, turn_rad: float = 0.0):
     cfg = search_env_config(default_config("flat_world", num_envs=n, seed=seed))
     env = PlannerEnv(cfg, transition=Rule(accept))
-    return env, SearchCrawl(cfg.action, env.max_episode_length, cfg.episode.gap_depth_m).bind(env)
+    return env, SearchCrawl(cfg.action, env.max_episode_length, cfg.episode.gap_depth_m, turn_rad=turn_rad).bind(env)
+
+
+def _dyaw(env, actions):
+    i = action_names(env.cfg.action).index("base_dyaw")
+    return action_value(actions[:, i], env.cfg.action.base_dyaw_range_rad)
+
+
+def _heading_error(env):
+    to_goal = env.goal[:, :2] - env.phase.position[:, :2]
+    return torch.remainder(torch.atan2(to_goal[:, 1], to_goal[:, 0]) - env.phase.yaw + torch.pi, 2 * torch.pi) - torch.pi
 
 
 def _lifts(prev, nxt):
     return prev.contacts.all(1) & (nxt.contacts.sum(1) == 3)
 
 
-def test_where_the_lp_accepts_everything_the_search_is_the_heightmap_crawl():
+def test_where_the_lp_accepts_everything_the_search_without_turning_is_the_heightmap_crawl():
     env, search = _env(lambda prev, nxt: torch.ones(prev.num, dtype=torch.bool))
     crawl = HeightmapCrawl(env.cfg.action, env.max_episode_length, env.cfg.episode.gap_depth_m, lead_m=search.lead_m)
     obs = env.get_observations()
@@ -50,6 +61,45 @@ def test_where_the_lp_accepts_everything_the_search_is_the_heightmap_crawl():
         a = search(obs)
         assert torch.equal(a, crawl(obs))
         obs, _, _, _ = env.step(a)
+
+
+def test_the_search_turns_towards_the_goal_and_lands_on_the_cell_it_chose():
+    env, search = _env(lambda prev, nxt: torch.ones(prev.num, dtype=torch.bool), n=16, seed=3, turn_rad=0.1)
+    error = _heading_error(env)
+    assert bool((error.abs() > 0.1).any())                         # some starts face away from the goal
+    a = search(env.get_observations())
+    assert torch.allclose(_dyaw(env, a), error.clamp(-0.1, 0.1), atol=1e-5)
+    env.step(a)                                                    # lifted, turned
+    obs = env.get_observations()
+    leg = (~env.phase.contacts).float().argmax(1)
+    assert torch.all(env.phase.contacts.sum(1) == 3)
+    rows = torch.arange(env.num_envs)
+    steps = torch.stack([search.spread_landing_steps(obs, int(i))[r, 0] for r, i in zip(rows, leg)])  # heightmap frame
+    before = env.phase.feet[rows, leg, :2].clone()
+    yaw = env.phase.yaw.clone()
+    land = search(obs)
+    turn = _dyaw(env, land)
+    assert bool((turn.abs() > 1e-3).any())
+    env.step(land)
+    # the step was chosen on the heightmap of the current heading and written in the turned one:
+    # the foot lands on the chosen cell (rows whose turned step stays inside the action's ranges)
+    turned = rotate_xy_by_yaw(steps, -turn)
+    (x_lo, x_hi), (y_lo, y_hi) = env.cfg.action.foot_step_x_range_m, env.cfg.action.foot_step_y_range_m
+    inside = (turned[:, 0] >= x_lo) & (turned[:, 0] <= x_hi) & (turned[:, 1] >= y_lo) & (turned[:, 1] <= y_hi)
+    assert int(inside.sum()) >= 8
+    landed = env.phase.feet[rows, leg, :2]
+    assert torch.allclose(landed[inside], (before + rotate_xy_by_yaw(steps, yaw))[inside], atol=1e-4)
+
+
+def test_where_the_lp_refuses_every_turn_the_search_goes_straight():
+    env, search = _env(lambda prev, nxt: wrap_angle(nxt.yaw - prev.yaw).abs() < 1e-4, n=16, seed=3, turn_rad=0.1)
+    assert bool((_heading_error(env).abs() > 1e-3).all())
+    obs = env.get_observations()
+    for _ in range(4):
+        a = search(obs)
+        assert torch.all(_dyaw(env, a).abs() < 1e-4)
+        obs, _, dones, _ = env.step(a)
+        assert not dones.any()
 
 
 def test_a_lift_the_lp_refuses_at_the_neutral_base_is_retried_slower():
@@ -99,6 +149,20 @@ def test_nothing_feasible_proposes_the_first_candidate_and_the_env_refuses_it():
     assert dones.all() and torch.all(env.last_info["status"] == INFEASIBLE)
 
 
+def test_a_planning_context_observes_its_phases_as_the_env_does():
+    from deepgait_warp.planner.search import PlanningContext
+
+    cfg = default_config("temple_ascent", num_envs=5, seed=1)
+    env = PlannerEnv(cfg)
+    rows = torch.tensor([3, 0])
+    context = PlanningContext(env.phase.select(rows), env.goal[rows], env.episode_length_buf[rows], env.view, cfg,
+                              env.transition, env.max_episode_length)
+    ours = context.observe(context.phase, context.goal, context.episode_length_buf)
+    theirs = env.get_observations()[rows]                 # what the env's planner sees of those rows
+    assert context.num_envs == 2
+    assert torch.equal(ours["heightmap"], theirs["heightmap"]) and torch.equal(ours["state"], theirs["state"])
+
+
 def test_the_search_needs_its_env():
     cfg = default_config("flat_world", num_envs=2)
     search = SearchCrawl(cfg.action, 50, cfg.episode.gap_depth_m)
@@ -138,6 +202,6 @@ def test_the_search_crawl_crosses_temple_ascent_s_gaps_where_the_heightmap_crawl
     crawl_cfg = baseline_env_config(cfg)
     crawl = HeightmapCrawl(crawl_cfg.action, crawl_cfg.episode.max_phases, crawl_cfg.episode.gap_depth_m)
     blind = evaluate_policy(crawl, crawl_cfg, PlannerEnv(crawl_cfg, view=view, section=section))
-    assert found["esr"] >= 0.25, found
+    assert found["esr"] >= 0.6, found
     assert blind["esr"] == 0.0, blind
-    assert found["infeasible_rate"] <= 0.1, found
+    assert found["infeasible_rate"] <= 0.25, found

@@ -32,15 +32,17 @@ from deepgait_warp.deployment.outcomes import FALL_CAUSE_NAMES, FELL, INFEASIBLE
 from deepgait_warp.errors import UserInputError
 
 # Planners by name ("policy": the learned one) and controllers by name, in table order.
-PLANNERS = ("policy", "heightmap_crawl", "scripted_crawl")
+PLANNERS = ("policy", "heightmap_crawl", "scripted_crawl", "search_crawl")
 CONTROLLERS = ("planned_base", "model_based", "policy")
 # Default evaluation seed: none of the seeds the shipped planners trained or were selected on.
 DEPLOY_EVAL_SEED = 7
 
 
 def planner_for(name: str, policy, action_cfg, budget: int, gap_depth_m: float):
-    """The planner callable of a --planner name."""
+    """The planner callable of a --planner name (``action_cfg``: the decoding it runs in,
+    ``planner_env_config``'s)."""
     from deepgait_warp.planner.baselines import HeightmapCrawl, ScriptedCrawl
+    from deepgait_warp.planner.search import SearchCrawl
 
     if name == "policy":
         return policy
@@ -48,7 +50,20 @@ def planner_for(name: str, policy, action_cfg, budget: int, gap_depth_m: float):
         return HeightmapCrawl(action_cfg, budget, gap_depth_m)
     if name == "scripted_crawl":
         return ScriptedCrawl(action_cfg, budget)
+    if name == "search_crawl":
+        return SearchCrawl(action_cfg, budget, gap_depth_m)
     raise UserInputError(f"--planner: unknown planner {name!r}; expected one of {', '.join(PLANNERS)}")
+
+
+def planner_env_config(name: str, cfg):
+    """The planner env config a --planner name runs in: the policy's own ``cfg``; the baselines'
+    current decoding (``planner.baselines.baseline_env_config``), the search's with its longer steps."""
+    from deepgait_warp.planner.baselines import baseline_env_config
+    from deepgait_warp.planner.search import search_env_config
+
+    if name == "policy":
+        return cfg
+    return search_env_config(cfg) if name == "search_crawl" else baseline_env_config(cfg)
 
 
 def controller_for(name: str, controller_policy=None):
@@ -145,7 +160,6 @@ def evaluate_deployment(planner_policy, terrain_name: str, section_choice: str |
     episode distribution (goals 1-2 m from the start), else a section name or "all".
     ``recorders`` (hierarchy -> recorder) watch the first row only; they come back in
     ``result["recorders"]``."""
-    from deepgait_warp.planner.baselines import baseline_env_config
     from deepgait_warp.planner.config import load_env_terrain
     from deepgait_warp.planner.evaluate import env_config_for, training_seed
     from deepgait_warp.planner.sections import phase_budget, select_sections
@@ -165,8 +179,8 @@ def evaluate_deployment(planner_policy, terrain_name: str, section_choice: str |
         budget = ep.max_phases if section is None else phase_budget(section, ep.max_phases, ep.goal_distance_range_m,
                                                                     ep.success_radius_m)
         for pname in planners:
-            planner = planner_for(pname, planner_policy, cfg.action, budget, ep.gap_depth_m)
-            planner_cfg = cfg if pname == "policy" else baseline_env_config(cfg)
+            planner_cfg = planner_env_config(pname, cfg)
+            planner = planner_for(pname, planner_policy, planner_cfg.action, budget, ep.gap_depth_m)
             for cname, controller in built.items():
                 first = not rows
                 label = f"{'all episodes' if section is None else section.name} / {pname} / {cname}"

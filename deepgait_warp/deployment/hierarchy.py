@@ -16,7 +16,8 @@ before its phase ends; docs/deployment.md, "Timing"):
    velocity from the simulator, every foot where it actually is (contact point: foot-sphere
    centre less its radius), the contact set and timings of the phase it planned. It proposes
    phase k+1 (heightmap around the measured base, goal direction, phases used); the LP checks
-   measured phase k -> proposal;
+   measured phase k -> proposal. A planner that plans against its env (``bind``: the LP-search
+   crawl) is first bound to a ``PlanningContext`` of these robots' measured phases and this LP;
 4. **accepted**: the proposal becomes plan phase k+1 (footholds, contacts, duration
    t_elapsed + t_switch), so that a foot lifting in phase k swings to its proposed foothold;
    **rejected**: phase k+1 becomes an all-feet stance of ``fallback_stance_s`` on the measured
@@ -45,7 +46,8 @@ from deepgait_warp.deployment.outcomes import BODY_CONTACT, FELL, INFEASIBLE, RE
 from deepgait_warp.frames import base_to_world, matrix_to_rpy, rotate_xy_by_yaw, rpy_to_matrix, yaw_to_quat
 from deepgait_warp.planner.actions import decode_actions, neutral_base
 from deepgait_warp.planner.config import PlannerEnvConfig
-from deepgait_warp.planner.observations import build_observations, state_vector
+from deepgait_warp.planner.observations import observe_phases
+from deepgait_warp.planner.search import PlanningContext
 from deepgait_warp.planner.state import PhaseBatch
 from deepgait_warp.planner.support import ground_tilt
 from deepgait_warp.robot.kinematics import inverse_kinematics
@@ -348,11 +350,14 @@ class Hierarchy:
                 return
         planned = self.planned.select(rows)
         now = self._measured_at_switch.select(rows)
-        heightmap = self.view.heightmaps(now.position, now.yaw)
-        state = state_vector(now, self.goal[rows], self.phases_used[rows], self.max_phases, pcfg.goal_distance_clip_m)
-        actions = self.planner_policy(build_observations(heightmap, state, pcfg.heightmap_clip_m))
-        proposal, _ = decode_actions(actions.to(self.device).float(), now, self.view.height_at, pcfg.action)
         timed = self._timed(now, rows, self._measured_at_s[rows])
+        if hasattr(self.planner_policy, "bind"):
+            # A model-based planner plans against these robots' measured phases and the same LP.
+            self.planner_policy.bind(PlanningContext(timed, self.goal[rows], self.phases_used[rows], self.view,
+                                                     pcfg, self.transition, self.max_phases))
+        obs = observe_phases(self.view, pcfg, self.max_phases, now, self.goal[rows], self.phases_used[rows])
+        actions = self.planner_policy(obs)
+        proposal, _ = decode_actions(actions.to(self.device).float(), now, self.view.height_at, pcfg.action)
         accepted = self._check(planned, timed, proposal, rows)
         if cfg.retry_candidates > 0 and not bool(accepted.all()):
             accepted = self._retry(now, timed, actions.to(self.device).float(), proposal, accepted, rows)

@@ -73,7 +73,8 @@ def action_names(cfg: ActionConfig) -> list[str]:
     return names
 
 
-def _affine(u: torch.Tensor, rng: tuple[float, float]) -> torch.Tensor:
+def action_value(u: torch.Tensor, rng: tuple[float, float]) -> torch.Tensor:
+    """The decoder's affine map: action number in [-1, 1] -> physical value in ``rng``."""
     lo, hi = rng
     return lo + (u + 1.0) * (0.5 * (hi - lo))
 
@@ -104,7 +105,7 @@ def reencode_foot_steps(actions: torch.Tensor, from_cfg: ActionConfig, to_cfg: A
     out = actions.clone()
     for offset, name in enumerate(FOOT_STEP_RANGES):
         cols = slice(k + offset, k + 8, 2)          # the x (y) step numbers of the four feet
-        step_m = _affine(actions[:, cols].clamp(-1.0, 1.0), getattr(from_cfg, name))
+        step_m = action_value(actions[:, cols].clamp(-1.0, 1.0), getattr(from_cfg, name))
         out[:, cols] = normalised_action(step_m, getattr(to_cfg, name))
     return out
 
@@ -137,18 +138,18 @@ def decode_actions(
     landing = contacts & ~current.contacts
     lifting = ~contacts & current.contacts
 
-    step = torch.stack([_affine(u[:, 0:8:2], cfg.foot_step_x_range_m), _affine(u[:, 1:8:2], cfg.foot_step_y_range_m)], -1)
-    offset = torch.stack([_affine(u[:, 8], cfg.base_offset_x_range_m), _affine(u[:, 9], cfg.base_offset_y_range_m)], -1)
-    dyaw = _affine(u[:, 10], cfg.base_dyaw_range_rad)
-    height = _affine(u[:, 11], cfg.base_height_range_m)
+    step = torch.stack([action_value(u[:, 0:8:2], cfg.foot_step_x_range_m), action_value(u[:, 1:8:2], cfg.foot_step_y_range_m)], -1)
+    offset = torch.stack([action_value(u[:, 8], cfg.base_offset_x_range_m), action_value(u[:, 9], cfg.base_offset_y_range_m)], -1)
+    dyaw = action_value(u[:, 10], cfg.base_dyaw_range_rad)
+    height = action_value(u[:, 11], cfg.base_height_range_m)
     d_roll = u[:, 12] * cfg.roll_pitch_max_rad
     d_pitch = u[:, 13] * cfg.roll_pitch_max_rad
     vel_local = torch.stack(
-        [_affine(u[:, 14], cfg.velocity_x_range_m_s), _affine(u[:, 15], cfg.velocity_y_range_m_s)], -1
+        [action_value(u[:, 14], cfg.velocity_x_range_m_s), action_value(u[:, 15], cfg.velocity_y_range_m_s)], -1
     )
-    vel_z = _affine(u[:, 16], cfg.velocity_z_range_m_s)
-    t_elapsed = _affine(u[:, 17], cfg.t_elapsed_range_s)
-    t_switch = _affine(u[:, 18], cfg.t_switch_range_s)
+    vel_z = action_value(u[:, 16], cfg.velocity_z_range_m_s)
+    t_elapsed = action_value(u[:, 17], cfg.t_elapsed_range_s)
+    t_switch = action_value(u[:, 18], cfg.t_switch_range_s)
 
     new_yaw = wrap_angle(current.yaw + dyaw)
 

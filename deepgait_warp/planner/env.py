@@ -26,7 +26,7 @@ from tensordict import TensorDict
 from deepgait_warp.planner.actions import action_dim, decode_actions
 from deepgait_warp.planner.config import PlannerEnvConfig
 from deepgait_warp.planner.episodes import EpisodeSampler
-from deepgait_warp.planner.observations import build_observations, state_vector
+from deepgait_warp.planner.observations import observe_phases
 from deepgait_warp.planner.rewards import compute_rewards, foothold_terms
 from deepgait_warp.planner.state import PhaseBatch
 from deepgait_warp.planner.transition import TransitionCheck
@@ -153,10 +153,7 @@ class PlannerEnv(VecEnv):
     def observe(self, phase: PhaseBatch, goal: torch.Tensor, phase_index: torch.Tensor) -> TensorDict:
         """The observation of any M phases (M,) towards ``goal`` (M,3) at ``phase_index`` (M,) on this
         env's terrain: the env's own, and a model-based planner's look ahead (``planner/search.py``)."""
-        cfg = self.cfg
-        hm = self.view.heightmaps(phase.position, phase.yaw)
-        state = state_vector(phase, goal, phase_index, self.max_episode_length, cfg.goal_distance_clip_m)
-        return build_observations(hm, state, cfg.heightmap_clip_m)
+        return observe_phases(self.view, self.cfg, self.max_episode_length, phase, goal, phase_index)
 
 
 def make_env(terrain: str = "flat_world", num_envs: int = 256, seed: int = 0, **overrides) -> PlannerEnv:

@@ -52,3 +52,13 @@ def build_observations(heightmap: torch.Tensor, state: torch.Tensor, clip_m: flo
         batch_size=[n],
         device=state.device,
     )
+
+
+def observe_phases(view, cfg, max_phases: int, phase: PhaseBatch, goal: torch.Tensor,
+                   phase_index: torch.Tensor) -> TensorDict:
+    """The observation of any M phases (M,) towards ``goal`` (M,3) at ``phase_index`` (M,) on the
+    terrain of ``view`` (a ``TerrainView``), under ``cfg`` (a ``PlannerEnvConfig``): the planner
+    env's, the deployment's and a model-based planner's look ahead."""
+    heightmap = view.heightmaps(phase.position, phase.yaw)
+    state = state_vector(phase, goal, phase_index, max_phases, cfg.goal_distance_clip_m)
+    return build_observations(heightmap, state, cfg.heightmap_clip_m)

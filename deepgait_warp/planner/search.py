@@ -18,11 +18,18 @@ one batched LP call per phase, and takes the best feasible one:
   legs' lifts (a second LP call for those environments only): a stance squeezed before a gap can
   often go on with another foot.
 
+Every candidate turns the base towards the goal by the heading error, at most ``turn_rad`` per
+phase (the crawl itself never turns, so a robot that starts facing 40 degrees off the course
+walks it crabwise and its stance shears; landing steps chosen on the heightmap of the current
+heading are turned into the new one, so the foot lands on the chosen cell). Where no turning
+candidate is feasible the same search runs again without turning.
+
 Where nothing is feasible it proposes its first candidate, which the env refuses: the episode ends
 infeasible, as any planner's would. It reads the env's phase, terrain and transition check
 (``bind``), which a learned planner never does, and it steps up to 0.45 m
-(``SEARCH_STEP_X_RANGE_M``; ``search_env_config``) where the shipped policies' actions end at
-0.3 m: it is the model-based reference for what the MDP allows on a section, at about 100 LP
+(``SEARCH_STEP_X_RANGE_M``; ``search_env_config``) where most shipped policies' actions end at
+0.3 m. In deployment it plans against a ``PlanningContext``: the replanned robots' measured
+phases and the deployment's LP. It is the model-based reference for what the MDP allows on a section, at about 100 LP
 checks per environment and phase (a lift: 18 candidates and 18 x 8 landings one phase ahead; a
 landing: 16), and a teacher a learned planner can be cloned from.
 """
@@ -33,10 +40,12 @@ import dataclasses
 
 import torch
 
-from deepgait_warp.planner.actions import decode_actions, normalised_action
+from deepgait_warp.frames import rotate_xy_by_yaw, wrap_angle
+from deepgait_warp.planner.actions import action_value, decode_actions, normalised_action
 from deepgait_warp.robot.anymal_b import LEG_NAMES
 from deepgait_warp.planner.baselines import CRAWL_ORDER, HeightmapCrawl, baseline_env_config
 from deepgait_warp.planner.config import ActionConfig
+from deepgait_warp.planner.observations import observe_phases
 from deepgait_warp.planner.state import PhaseBatch
 from deepgait_warp.transition_status import FEASIBLE
 
@@ -50,6 +59,9 @@ SEARCH_LEAD_M = 0.3
 # The search's foot steps along x (m, base yaw frame): long enough to step across a 0.3 m gap
 # from a foothold 5 cm before its edge to one 5 cm past it (the action's default ends at 0.3 m).
 SEARCH_STEP_X_RANGE_M = (-0.1, 0.45)
+# Largest turn towards the goal per phase (rad): every candidate turns the base by the heading
+# error, clipped to this.
+SEARCH_TURN_RAD = 0.1
 
 
 def search_baseline(cfg, max_phases: int):
@@ -65,10 +77,35 @@ def search_env_config(cfg):
     return dataclasses.replace(base, action=dataclasses.replace(base.action, foot_step_x_range_m=SEARCH_STEP_X_RANGE_M))
 
 
+@dataclasses.dataclass
+class PlanningContext:
+    """What ``SearchCrawl`` plans against outside a ``PlannerEnv`` (which has the same attributes):
+    M phases (``phase``, M rows) with their goals (M,3), phases used so far (M,), the terrain view,
+    the planner env config (its ``action`` decodes), the transition check and the phase budget.
+    The deployment builds one per replan from the robots' measured phases."""
+
+    phase: PhaseBatch
+    goal: torch.Tensor
+    episode_length_buf: torch.Tensor
+    view: object
+    cfg: object
+    transition: object
+    max_episode_length: int
+
+    @property
+    def num_envs(self) -> int:
+        return self.phase.num
+
+    def observe(self, phase: PhaseBatch, goal: torch.Tensor, phase_index: torch.Tensor):
+        return observe_phases(self.view, self.cfg, self.max_episode_length, phase, goal, phase_index)
+
+
 class SearchCrawl(HeightmapCrawl):
     def __init__(self, action_cfg: ActionConfig, max_phases: int, gap_depth_m: float, footholds: int = 8,
-                 base_moves=BASE_MOVES, slow_t_switch: float = 0.5, lead_m: float = SEARCH_LEAD_M):
+                 base_moves=BASE_MOVES, slow_t_switch: float = 0.5, lead_m: float = SEARCH_LEAD_M,
+                 turn_rad: float = SEARCH_TURN_RAD):
         super().__init__(action_cfg, max_phases, gap_depth_m, lead_m=lead_m)
+        self.turn_rad = turn_rad
         self.footholds = footholds
         self.step_columns = int(torch.unique(self.candidates[:, 0]).numel())
         self.base_moves = torch.tensor(base_moves, dtype=torch.float32)
@@ -78,7 +115,8 @@ class SearchCrawl(HeightmapCrawl):
         self.other_leg_lifts = 0   # lifts of a leg out of the crawl's order (module doc)
 
     def bind(self, env) -> "SearchCrawl":
-        """Plan against ``env``'s current phases, terrain and transition check."""
+        """Plan against ``env``'s current phases, terrain and transition check (a ``PlannerEnv`` or
+        a ``PlanningContext``: the next call's observations are of its phases, row for row)."""
         self.env = env
         return self
 
@@ -96,6 +134,16 @@ class SearchCrawl(HeightmapCrawl):
         order = torch.argsort(col_miss, dim=1, stable=True)[:, : self.footholds]
         flat_index = order * per_col + best_in_col.gather(1, order)
         return self.candidates[flat_index]
+
+    def turned(self, phase: PhaseBatch, goal: torch.Tensor, actions: torch.Tensor, turn_rad: float) -> torch.Tensor:
+        """``actions`` (N,A) from ``phase`` (N rows) turning the base towards ``goal`` (N,3) by the
+        heading error, at most ``turn_rad``."""
+        to_goal = goal[:, :2] - phase.position[:, :2]
+        error = wrap_angle(torch.atan2(to_goal[:, 1], to_goal[:, 0]) - phase.yaw)
+        out = actions.clone()
+        out[:, self.names.index("base_dyaw")] = normalised_action(error.clamp(-turn_rad, turn_rad),
+                                                                   self.cfg.base_dyaw_range_rad)
+        return out
 
     def lift_variants(self, base: torch.Tensor) -> torch.Tensor:
         """(N, 2(1+M), A): the lift ``base`` (N,A) with the neutral base, then moved by each of the M
@@ -119,12 +167,13 @@ class SearchCrawl(HeightmapCrawl):
         four = contacts.all(1)
         moves = self.base_moves.to(base)
         f = self.footholds
+        dyaw = action_value(base[:, names.index("base_dyaw")], self.cfg.base_dyaw_range_rad)
         land = base[:, None].repeat(1, f + moves.shape[0], 1)
         for i, leg_name in enumerate(LEG_NAMES):
             rows = ~four & ~contacts[:, i]
             if not bool(rows.any()):
                 continue
-            steps = self.spread_landing_steps(obs, i)
+            steps = rotate_xy_by_yaw(self.spread_landing_steps(obs, i), -dyaw)   # into the turned frame
             sx, sy = names.index(f"{leg_name}_step_x"), names.index(f"{leg_name}_step_y")
             ux = normalised_action(steps[..., 0], self.cfg.foot_step_x_range_m)
             uy = normalised_action(steps[..., 1], self.cfg.foot_step_y_range_m)
@@ -157,7 +206,7 @@ class SearchCrawl(HeightmapCrawl):
         self.lp_cases += int(feasible.numel())
         return list(torch.split(feasible, [p.num for p in proposals]))
 
-    def _lift_pairs(self, rows: torch.Tensor, lifts: torch.Tensor) -> tuple[list, torch.Tensor]:
+    def _lift_pairs(self, rows: torch.Tensor, lifts: torch.Tensor, turn_rad: float) -> tuple[list, torch.Tensor]:
         """The LP pairs of ``lifts`` (m, k1, A) from the phases of env ``rows`` and, one phase
         ahead, of the landings each would leave to choose from (m, k1, footholds, A)."""
         env = self.env
@@ -165,8 +214,9 @@ class SearchCrawl(HeightmapCrawl):
         lift_pair = self._decode(lifts.reshape(-1, a_dim), env.phase.select(rows), k1)
         lifted = lift_pair[1]
         index = env.episode_length_buf[rows].repeat_interleave(k1) + 1
-        next_obs = env.observe(lifted, env.goal[rows].repeat_interleave(k1, 0), index)
-        landings = self.landing_variants(next_obs, super().__call__(next_obs))[:, : self.footholds]
+        goals = env.goal[rows].repeat_interleave(k1, 0)
+        next_obs = env.observe(lifted, goals, index)
+        landings = self.landing_variants(next_obs, self.turned(lifted, goals, super().__call__(next_obs), turn_rad))[:, : self.footholds]
         return [lift_pair, self._decode(landings.reshape(-1, a_dim), lifted, self.footholds)]
 
     def _pick_lift(self, lift_ok: torch.Tensor, ahead_ok: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -181,47 +231,67 @@ class SearchCrawl(HeightmapCrawl):
     def __call__(self, obs) -> torch.Tensor:
         if self.env is None:
             raise RuntimeError("SearchCrawl needs its env: call bind(env) first")
+        rows = torch.arange(self.env.num_envs)
+        out, found = self._plan(obs, rows, self.turn_rad)
+        stuck = (~found).nonzero().squeeze(1)
+        if stuck.numel() and self.turn_rad > 0.0:
+            # A turn squeezes the stance out of some legs' reach: where no turning candidate
+            # is feasible, the same search without turning.
+            straight, found_straight = self._plan(obs, rows[stuck], 0.0)
+            out[stuck[found_straight]] = straight[found_straight]
+        return out
+
+    def _plan(self, obs, rows: torch.Tensor, turn_rad: float) -> tuple[torch.Tensor, torch.Tensor]:
+        """(actions (m,A), found (m,)) for env ``rows`` (m,), turning by at most ``turn_rad``: the
+        best feasible candidate (module doc), or the first one where none is (found False)."""
         env = self.env
-        base = super().__call__(obs)                        # the heightmap crawl's own choice
-        n, a_dim = base.shape
-        out = base.clone()
-        four = env.phase.contacts.all(1)
-        lift_rows, land_rows = four.nonzero().squeeze(1), (~four).nonzero().squeeze(1)
+        sub = obs[rows]
+        base = self.turned(env.phase.select(rows), env.goal[rows], super().__call__(sub), turn_rad)   # the heightmap crawl's choice, turning
+        m, a_dim = base.shape
+        out, found = base.clone(), torch.zeros(m, dtype=torch.bool)
+        four = env.phase.contacts[rows].all(1)
+        lift_at, land_at = four.nonzero().squeeze(1), (~four).nonzero().squeeze(1)   # positions in rows
 
         pairs, land = [], None
-        if land_rows.numel():
-            land = self.landing_variants(obs[land_rows], base[land_rows])
-            pairs.append(self._decode(land.reshape(-1, a_dim), env.phase.select(land_rows), land.shape[1]))
-        lifts = self.lift_variants(base[lift_rows]) if lift_rows.numel() else None
+        if land_at.numel():
+            land = self.landing_variants(sub[land_at], base[land_at])
+            pairs.append(self._decode(land.reshape(-1, a_dim), env.phase.select(rows[land_at]), land.shape[1]))
+        lifts = self.lift_variants(base[lift_at]) if lift_at.numel() else None
         if lifts is not None:
-            pairs += self._lift_pairs(lift_rows, lifts)
+            pairs += self._lift_pairs(rows[lift_at], lifts, turn_rad)
         if not pairs:
-            return out
+            return out, found
         verdicts = self._check(pairs)
         if land is not None:
             ok = verdicts.pop(0).view(land.shape[:2])
-            out[land_rows] = land[torch.arange(land.shape[0]), torch.where(ok.any(1), ok.float().argmax(1), 0)]
+            out[land_at] = land[torch.arange(land.shape[0]), torch.where(ok.any(1), ok.float().argmax(1), 0)]
+            found[land_at] = ok.any(1)
         if lifts is None:
-            return out
-        m, k1 = lifts.shape[:2]
-        lift_ok, ahead_ok = verdicts[0].view(m, k1), verdicts[1].view(m, k1, self.footholds)
-        choice, found = self._pick_lift(lift_ok, ahead_ok)
-        out[lift_rows] = lifts[torch.arange(m), choice]
-        stuck = (~found).nonzero().squeeze(1)
+            return out, found
+        k1 = lifts.shape[1]
+        lift_ok, ahead_ok = verdicts[0].view(-1, k1), verdicts[1].view(-1, k1, self.footholds)
+        choice, lift_found = self._pick_lift(lift_ok, ahead_ok)
+        out[lift_at] = lifts[torch.arange(lift_at.numel()), choice]
+        found[lift_at] = lift_found
+        stuck = (~lift_found).nonzero().squeeze(1)
         if stuck.numel():
-            self._lift_another_leg(obs, lift_rows[stuck], base[lift_rows[stuck]], out)
-        return out
+            found[lift_at[stuck]] = self._lift_another_leg(sub[lift_at[stuck]], rows[lift_at[stuck]],
+                                                           base[lift_at[stuck]], out, lift_at[stuck], turn_rad)
+        return out, found
 
-    def _lift_another_leg(self, obs, rows: torch.Tensor, base: torch.Tensor, out: torch.Tensor) -> None:
+    def _lift_another_leg(self, obs, rows: torch.Tensor, base: torch.Tensor, out: torch.Tensor, at: torch.Tensor,
+                          turn_rad: float) -> torch.Tensor:
         """Where no lift of the crawl's leg leaves a landing open: the same search over the other
-        three legs' lifts (crawl order after it), written into ``out`` where one is found."""
+        three legs' lifts (crawl order after it) of env ``rows`` (observations ``obs``, one per row),
+        written into ``out[at]`` where one is found. Returns found (len(rows),)."""
         order = torch.as_tensor(CRAWL_ORDER)
-        position = self.order_position(obs["state"][rows])
+        position = self.order_position(obs["state"])
         lifts = torch.cat([self.lift_variants(self._lift_of(base, order[(position + shift) % 4]))
                            for shift in (1, 2, 3)], 1)      # (m, 3 k1, A)
-        ok_lift, ok_ahead = self._check(self._lift_pairs(rows, lifts))
+        ok_lift, ok_ahead = self._check(self._lift_pairs(rows, lifts, turn_rad))
         m, k = lifts.shape[:2]
         choice, found = self._pick_lift(ok_lift.view(m, k), ok_ahead.view(m, k, self.footholds))
         picked = lifts[torch.arange(m), choice]
-        out[rows[found]] = picked[found]
+        out[at[found]] = picked[found]
         self.other_leg_lifts += int(found.sum())
+        return found
