@@ -1,6 +1,7 @@
 """Why deployed robots fall: for every fall of one ``deepgait run`` row, what the robot was doing.
 
-    python scripts/diagnose_falls.py --terrain random_stairs --section step_down --episodes 32 --seed 11
+    python scripts/diagnose_falls.py --terrain random_stairs --section step_down --episodes 32 --seed 11 \
+        [--planner search_crawl]
 
 Per fall it prints the time, the cause (tipped over / body contact), the attitude at the end (the
 direction it tipped in its heading frame), the non-foot bodies touching the terrain over the last
@@ -17,7 +18,7 @@ import collections
 
 import torch
 
-from deepgait_warp.deployment.evaluate import evaluate_deployment
+from deepgait_warp.deployment.evaluate import PLANNERS, evaluate_deployment
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.frames import matrix_to_rpy
 from deepgait_warp.deployment.config import deployed_planner_path
@@ -78,11 +79,12 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=32)
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--planner-policy")
+    ap.add_argument("--planner", choices=PLANNERS, default="policy", help="the planner deployed (as deepgait run --planner)")
     args = ap.parse_args()
     try:
         planner = load_planner_policy(deployed_planner_path(args.planner_policy, args.terrain))
         result = evaluate_deployment(planner, args.terrain, args.section, args.episodes, args.seed,
-                                     recorders=[FallRecorder])
+                                     planners=(args.planner,), recorders=[FallRecorder])
     except UserInputError as exc:
         ap.exit(2, f"{ap.prog}: error: {exc}\n")
     row = result["rows"][0]

@@ -2,7 +2,7 @@
 """How a planner's plans look in its own MDP: what a quasi-static controller has to execute.
 
     python scripts/plan_statistics.py --terrain flat_world [--policy P ...] [--section S]
-                                      [--envs 128] [--phases 40] [--seed 11]
+                                      [--envs 128] [--phases 40] [--seed 11] [--search]
 
 Rolls each policy out (deterministic actions) from the same starts and reports, over the
 accepted phases of the episodes still running, the 10th / 50th / 90th percentiles of:
@@ -14,8 +14,9 @@ accepted phases of the episodes still running, the 10th / 50th / 90th percentile
 * ``phase_s``: the planned phase duration (t_elapsed + t_switch);
 * ``step_m``: horizontal length of each landing foot's step.
 
-The planners decode with the metadata of each policy (``planner.evaluate.env_config_for``).
-Prints one JSON object per policy.
+The planners decode with the metadata of each policy (``planner.evaluate.env_config_for``);
+``--search`` adds the LP-search crawl (``planner/search.py``) in its own env config. Prints one
+JSON object per planner.
 """
 
 import argparse
@@ -33,6 +34,7 @@ from deepgait_warp.planner.config import load_env_terrain
 from deepgait_warp.planner.env import PlannerEnv
 from deepgait_warp.planner.evaluate import env_config_for
 from deepgait_warp.planner.policy import load_planner_policy
+from deepgait_warp.planner.search import SEARCH_NAME, SearchCrawl, search_env_config
 from deepgait_warp.planner.sections import select_sections
 from deepgait_warp.planner.support import support_margin_m
 from deepgait_warp.terrain.scenario import scenario_names
@@ -51,12 +53,18 @@ def quantiles(values: list[torch.Tensor]) -> dict | None:
 
 @torch.no_grad()
 def plan_statistics(policy, terrain: str, section: str | None, envs: int, phases: int, seed: int,
-                    three_foot_margin_m: float | None = None) -> dict:
+                    three_foot_margin_m: float | None = None, search: bool = False) -> dict:
+    """The statistics of ``policy``'s plans; ``search``: of the LP-search crawl's, in the env
+    config ``policy`` would run in."""
     cfg = env_config_for(policy.meta, terrain, envs, seed)
+    if search:
+        cfg = search_env_config(cfg)
     if three_foot_margin_m is not None:
         cfg = dataclasses.replace(cfg, action=dataclasses.replace(cfg.action, three_foot_margin_m=three_foot_margin_m))
     chosen = select_sections(load_env_terrain(cfg), section)[0] if section else None
     env = PlannerEnv(cfg, section=chosen)
+    if search:
+        policy = SearchCrawl(cfg.action, env.max_episode_length, cfg.episode.gap_depth_m).bind(env)
     obs = env.get_observations()
     running = torch.ones(envs, dtype=torch.bool)
     shallow = []
@@ -98,6 +106,7 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=11)
     parser.add_argument("--three-foot-margin", type=float, default=None, metavar="M",
                         help="decode with this ActionConfig.three_foot_margin_m (m) instead of the policy's")
+    parser.add_argument("--search", action="store_true", help="the LP-search crawl too (in the first policy's env config)")
     args = parser.parse_args(argv)
     try:
         if args.three_foot_margin is not None and not 0.0 <= args.three_foot_margin <= 0.2:
@@ -110,6 +119,12 @@ def main(argv=None) -> int:
                 stats = plan_statistics(load_planner_policy(path), args.terrain, args.section, args.envs, args.phases,
                                         args.seed, args.three_foot_margin)
             print(json.dumps({"policy": str(path), **stats}))
+        if args.search:
+            with quiet_stdout(True):
+                path = resolve_policy((args.policy or [None])[0], "planner", args.terrain)
+                stats = plan_statistics(load_planner_policy(path), args.terrain, args.section, args.envs, args.phases,
+                                        args.seed, args.three_foot_margin, search=True)
+            print(json.dumps({"policy": SEARCH_NAME, **stats}))
     except UserInputError as exc:
         parser.exit(2, f"{parser.prog}: {exc}\n")
     return 0

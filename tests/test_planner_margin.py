@@ -101,12 +101,16 @@ def test_the_plan_statistics_script_measures_margins_and_refuses_bad_input():
         lines = [line for line in run.stderr.splitlines() if message in line]
         assert run.returncode == 2 and len(lines) == 1, (argv, run.stderr[-300:])
     run = subprocess.run([sys.executable, str(script), "--terrain", "flat_world", "--envs", "8", "--phases", "6",
-                          "--three-foot-margin", "0.06"], capture_output=True, text=True)
+                          "--three-foot-margin", "0.06", "--search"], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr[-500:]
-    stats = json.loads(run.stdout.strip().splitlines()[-1])
+    stats, search = (json.loads(line) for line in run.stdout.strip().splitlines()[-2:])
     assert stats["three_foot_margin_setting_m"] == 0.06
     assert stats["three_foot_margin_m"]["p10"] >= 0.06 - 1e-3       # the decoding keeps the margin
     assert 0.2 < stats["stance_width_m"]["median"] < 0.6 and stats["phase_s"]["median"] > 0.3
+    # The search crawl's plans: its own gait (one foot per landing, the crawl's mid-range timing).
+    from deepgait_warp.planner.search import SEARCH_NAME
+    assert search["policy"] == SEARCH_NAME and search["three_foot_margin_setting_m"] == 0.06
+    assert search["step_m"]["n"] > 0 and abs(search["phase_s"]["median"] - 1.2) < 0.05
 
 
 def test_the_shipped_planners_name_their_margin():

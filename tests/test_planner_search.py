@@ -13,7 +13,7 @@ from deepgait_warp.planner.baselines import HeightmapCrawl, baseline_env_config
 from deepgait_warp.planner.config import default_config, load_env_terrain
 from deepgait_warp.planner.env import PlannerEnv
 from deepgait_warp.planner.evaluate import SECTION_EVAL_SEED, evaluate_policy
-from deepgait_warp.planner.search import SEARCH_STEP_X_RANGE_M, SearchCrawl, search_baseline, search_env_config
+from deepgait_warp.planner.search import SEARCH_MIN_GAIN_M, SEARCH_STEP_X_RANGE_M, SearchCrawl, search_baseline, search_env_config
 from deepgait_warp.planner.sections import select_sections, with_phase_budget
 from deepgait_warp.planner.terrain_view import TerrainView
 from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE
@@ -139,6 +139,39 @@ def test_where_the_crawl_s_leg_cannot_lift_another_one_does():
     assert search.other_leg_lifts == env.num_envs
 
 
+def _lh_lands_short(prev, nxt):
+    """Every transition, but LH only lands within 0.2 m of where it lifted off."""
+    landing_lh = (prev.contacts.sum(1) == 3) & nxt.contacts.all(1) & ~prev.contacts[:, LH]
+    return ~landing_lh | ((nxt.feet[:, LH, :2] - prev.feet[:, LH, :2]).norm(dim=-1) < 0.2)
+
+
+def test_a_lift_whose_landings_gain_too_little_gives_way_to_another_leg_s():
+    env, search = _env(_lh_lands_short)
+    search.min_gain_m = 0.25
+    obs = env.get_observations()
+    obs, _, dones, _ = env.step(search(obs))
+    assert not dones.any() and torch.all(env.phase.contacts[:, LH]) and torch.all(env.phase.contacts.sum(1) == 3)
+    assert search.other_leg_lifts == env.num_envs
+    # the landing then gains at least min_gain_m towards the goal
+    before = env.phase.clone()
+    _, _, dones, _ = env.step(search(env.get_observations()))
+    assert not dones.any() and torch.all(env.last_info["status"] == FEASIBLE)
+    landed = ~before.contacts
+    to_goal = env.goal[:, :2] - before.position[:, :2]
+    gain = ((env.phase.feet[..., :2] - before.feet[..., :2])[landed] * (to_goal / to_goal.norm(dim=-1, keepdim=True))).sum(-1)
+    assert torch.all(gain >= 0.25 - 1e-4), gain
+
+
+def test_where_no_leg_s_landing_gains_enough_the_crawl_s_leg_lifts_as_without_the_rule():
+    env, search = _env(_lh_lands_short)
+    plain = _env(_lh_lands_short)[1]
+    plain.min_gain_m, search.min_gain_m = 0.0, 5.0
+    obs = env.get_observations()
+    assert torch.equal(search(obs), plain(obs))
+    obs, _, dones, _ = env.step(search(obs))
+    assert not dones.any() and torch.all(~env.phase.contacts[:, LH])
+
+
 def test_nothing_feasible_proposes_the_first_candidate_and_the_env_refuses_it():
     env, search = _env(lambda prev, nxt: torch.zeros(prev.num, dtype=torch.bool))
     crawl = HeightmapCrawl(env.cfg.action, env.max_episode_length, env.cfg.episode.gap_depth_m, lead_m=search.lead_m)
@@ -205,3 +238,19 @@ def test_the_search_crawl_crosses_temple_ascent_s_gaps_where_the_heightmap_crawl
     assert found["esr"] >= 0.6, found
     assert blind["esr"] == 0.0, blind
     assert found["infeasible_rate"] <= 0.25, found
+
+
+@pytest.mark.slow
+def test_on_the_stepping_stones_the_search_moves_on_where_a_foot_would_step_in_place():
+    cfg = default_config("temple_ascent", num_envs=12, seed=SECTION_EVAL_SEED)
+    view = TerrainView(load_env_terrain(cfg))
+    (section,) = select_sections(view.terrain, "stepping_stones")
+    cfg = with_phase_budget(cfg, section)
+    search, search_cfg = search_baseline(cfg, cfg.episode.max_phases)
+    assert search.min_gain_m == SEARCH_MIN_GAIN_M > 0.0
+    moving_on = evaluate_policy(search, search_cfg, PlannerEnv(search_cfg, view=view, section=section))
+    search.min_gain_m = 0.0
+    in_place = evaluate_policy(search, search_cfg, PlannerEnv(search_cfg, view=view, section=section))
+    # measured on these 12 episodes: 3 crossings with the rule, none without (docs/results.md)
+    assert moving_on["esr"] >= 2 / 12 and moving_on["esr"] > in_place["esr"], (moving_on, in_place)
+    assert moving_on["infeasible_rate"] <= 0.1, moving_on

@@ -16,7 +16,11 @@ one batched LP call per phase, and takes the best feasible one:
   wins (ties to the earlier lift);
 * where no lift of the crawl's leg leaves a landing open, the same search over the other three
   legs' lifts (a second LP call for those environments only): a stance squeezed before a gap can
-  often go on with another foot.
+  often go on with another foot. A landing counts as open only where it moves its foot at least
+  ``min_gain_m`` towards the goal: on stepping stones a hind foot whose next stone is out of reach
+  would otherwise be lifted and set down on its own stone phase after phase, while a front foot
+  could move on and bring the next stone into its reach. Where no leg's lift leaves such a
+  landing open, any feasible landing counts, as without the rule.
 
 Every candidate turns the base towards the goal by the heading error, at most ``turn_rad`` per
 phase (the crawl itself never turns, so a robot that starts facing 40 degrees off the course
@@ -29,9 +33,10 @@ infeasible, as any planner's would. It reads the env's phase, terrain and transi
 (``bind``), which a learned planner never does, and it steps up to 0.45 m
 (``SEARCH_STEP_X_RANGE_M``; ``search_env_config``) where most shipped policies' actions end at
 0.3 m. In deployment it plans against a ``PlanningContext``: the replanned robots' measured
-phases and the deployment's LP. It is the model-based reference for what the MDP allows on a section, at about 100 LP
-checks per environment and phase (a lift: 18 candidates and 18 x 8 landings one phase ahead; a
-landing: 16), and a teacher a learned planner can be cloned from.
+phases and the deployment's LP. It is the model-based reference for what the MDP allows on a section, at 100-250 LP
+checks per environment and phase (a lift: 18 candidates and 18 x 8 landings one phase ahead, three
+times as many again where the other legs are searched; a landing: 16), and a teacher a learned
+planner can be cloned from.
 """
 
 from __future__ import annotations
@@ -62,6 +67,9 @@ SEARCH_STEP_X_RANGE_M = (-0.1, 0.45)
 # Largest turn towards the goal per phase (rad): every candidate turns the base by the heading
 # error, clipped to this.
 SEARCH_TURN_RAD = 0.1
+# A lift counts as leaving a landing open only where that landing moves its foot at least this far
+# (m) towards the goal; where no leg's lift does, any feasible landing counts (module doc).
+SEARCH_MIN_GAIN_M = 0.05
 
 
 def search_baseline(cfg, max_phases: int):
@@ -103,9 +111,10 @@ class PlanningContext:
 class SearchCrawl(HeightmapCrawl):
     def __init__(self, action_cfg: ActionConfig, max_phases: int, gap_depth_m: float, footholds: int = 8,
                  base_moves=BASE_MOVES, slow_t_switch: float = 0.5, lead_m: float = SEARCH_LEAD_M,
-                 turn_rad: float = SEARCH_TURN_RAD):
+                 turn_rad: float = SEARCH_TURN_RAD, min_gain_m: float = SEARCH_MIN_GAIN_M):
         super().__init__(action_cfg, max_phases, gap_depth_m, lead_m=lead_m)
         self.turn_rad = turn_rad
+        self.min_gain_m = min_gain_m
         self.footholds = footholds
         self.step_columns = int(torch.unique(self.candidates[:, 0]).numel())
         self.base_moves = torch.tensor(base_moves, dtype=torch.float32)
@@ -219,6 +228,20 @@ class SearchCrawl(HeightmapCrawl):
         landings = self.landing_variants(next_obs, self.turned(lifted, goals, super().__call__(next_obs), turn_rad))[:, : self.footholds]
         return [lift_pair, self._decode(landings.reshape(-1, a_dim), lifted, self.footholds)]
 
+    def _gaining(self, landing_pair, rows: torch.Tensor, k: int) -> torch.Tensor:
+        """(m, k, footholds) bool: the lookahead landings (``landing_pair``, from ``_lift_pairs`` of
+        env ``rows`` (m,) with k lifts each) that move their foot at least ``min_gain_m`` towards
+        the goal."""
+        start, proposal = landing_pair
+        if self.min_gain_m <= 0.0:
+            return torch.ones(rows.numel(), k, self.footholds, dtype=torch.bool)
+        goals = self.env.goal[rows].repeat_interleave(k * self.footholds, 0)
+        to_goal = goals[:, :2] - start.position[:, :2]
+        direction = to_goal / to_goal.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+        moved = (proposal.feet[..., :2] - start.feet[..., :2]) * (proposal.contacts & ~start.contacts)[..., None]
+        gain = (moved.sum(1) * direction).sum(-1)
+        return (gain >= self.min_gain_m).view(rows.numel(), k, self.footholds)
+
     def _pick_lift(self, lift_ok: torch.Tensor, ahead_ok: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(choice (m,), found (m,)): of k1 lifts (``lift_ok`` (m,k1)), the one whose best open
         landing (``ahead_ok`` (m,k1,f), the first feasible in preference order) ranks highest,
@@ -270,28 +293,38 @@ class SearchCrawl(HeightmapCrawl):
             return out, found
         k1 = lifts.shape[1]
         lift_ok, ahead_ok = verdicts[0].view(-1, k1), verdicts[1].view(-1, k1, self.footholds)
-        choice, lift_found = self._pick_lift(lift_ok, ahead_ok)
+        gaining = self._gaining(pairs[-1], rows[lift_at], k1)
+        choice, lift_found = self._pick_lift(lift_ok, ahead_ok & gaining)
         out[lift_at] = lifts[torch.arange(lift_at.numel()), choice]
-        found[lift_at] = lift_found
         stuck = (~lift_found).nonzero().squeeze(1)
         if stuck.numel():
-            found[lift_at[stuck]] = self._lift_another_leg(sub[lift_at[stuck]], rows[lift_at[stuck]],
-                                                           base[lift_at[stuck]], out, lift_at[stuck], turn_rad)
+            # In order of preference: another leg's lift with a gaining landing open, the crawl's
+            # leg's lift with any landing open, another leg's lift with any landing open.
+            at = lift_at[stuck]
+            other, other_ok, other_ahead, other_gaining = self._other_leg_lifts(sub[at], rows[at], base[at], turn_rad)
+            choice_gaining, found_gaining = self._pick_lift(other_ok, other_ahead & other_gaining)
+            choice_crawl_leg, found_crawl_leg = self._pick_lift(lift_ok[stuck], ahead_ok[stuck])
+            choice_any, found_any = self._pick_lift(other_ok, other_ahead)
+            use_other = found_gaining | (~found_crawl_leg & found_any)
+            other_choice = torch.where(found_gaining, choice_gaining, choice_any)
+            out[at[use_other]] = other[use_other, other_choice[use_other]]
+            crawl_leg = ~found_gaining & found_crawl_leg
+            out[at[crawl_leg]] = lifts[stuck[crawl_leg], choice_crawl_leg[crawl_leg]]
+            lift_found[stuck] = use_other | crawl_leg
+            self.other_leg_lifts += int(use_other.sum())
+        found[lift_at] = lift_found
         return out, found
 
-    def _lift_another_leg(self, obs, rows: torch.Tensor, base: torch.Tensor, out: torch.Tensor, at: torch.Tensor,
-                          turn_rad: float) -> torch.Tensor:
-        """Where no lift of the crawl's leg leaves a landing open: the same search over the other
-        three legs' lifts (crawl order after it) of env ``rows`` (observations ``obs``, one per row),
-        written into ``out[at]`` where one is found. Returns found (len(rows),)."""
+    def _other_leg_lifts(self, obs, rows: torch.Tensor, base: torch.Tensor, turn_rad: float):
+        """The lifts of the other three legs (crawl order after the crawl's leg) of env ``rows``
+        (observations ``obs``, one per row; ``base`` (m,A) the crawl's lift), in one LP call with
+        their lookahead: (lifts (m,k,A), lift feasible (m,k), landing open (m,k,footholds), landing
+        gaining (m,k,footholds))."""
         order = torch.as_tensor(CRAWL_ORDER)
         position = self.order_position(obs["state"])
         lifts = torch.cat([self.lift_variants(self._lift_of(base, order[(position + shift) % 4]))
                            for shift in (1, 2, 3)], 1)      # (m, 3 k1, A)
-        ok_lift, ok_ahead = self._check(self._lift_pairs(rows, lifts, turn_rad))
+        pairs = self._lift_pairs(rows, lifts, turn_rad)
+        ok_lift, ok_ahead = self._check(pairs)
         m, k = lifts.shape[:2]
-        choice, found = self._pick_lift(ok_lift.view(m, k), ok_ahead.view(m, k, self.footholds))
-        picked = lifts[torch.arange(m), choice]
-        out[at[found]] = picked[found]
-        self.other_leg_lifts += int(found.sum())
-        return found
+        return lifts, ok_lift.view(m, k), ok_ahead.view(m, k, self.footholds), self._gaining(pairs[-1], rows, k)
