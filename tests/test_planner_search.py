@@ -224,12 +224,18 @@ def test_the_search_baseline_flag_is_refused_where_it_has_no_table(capsys):
     assert "not with --no-baselines" in capsys.readouterr().err
 
 
+def _held_out_section(name: str, episodes: int = 12):
+    """(env config with the section's phase budget, terrain view, section) of Temple-Ascent's
+    section ``name``, on the held-out evaluation seed."""
+    cfg = default_config("temple_ascent", num_envs=episodes, seed=SECTION_EVAL_SEED)
+    view = TerrainView(load_env_terrain(cfg))
+    (section,) = select_sections(view.terrain, name)
+    return with_phase_budget(cfg, section), view, section
+
+
 @pytest.mark.slow
 def test_the_search_crawl_crosses_temple_ascent_s_gaps_where_the_heightmap_crawl_does_not():
-    cfg = default_config("temple_ascent", num_envs=12, seed=SECTION_EVAL_SEED)
-    view = TerrainView(load_env_terrain(cfg))
-    (section,) = select_sections(view.terrain, "gaps")
-    cfg = with_phase_budget(cfg, section)
+    cfg, view, section = _held_out_section("gaps")
     search, search_cfg = search_baseline(cfg, cfg.episode.max_phases)
     found = evaluate_policy(search, search_cfg, PlannerEnv(search_cfg, view=view, section=section))
     crawl_cfg = baseline_env_config(cfg)
@@ -242,10 +248,7 @@ def test_the_search_crawl_crosses_temple_ascent_s_gaps_where_the_heightmap_crawl
 
 @pytest.mark.slow
 def test_on_the_stepping_stones_the_search_moves_on_where_a_foot_would_step_in_place():
-    cfg = default_config("temple_ascent", num_envs=12, seed=SECTION_EVAL_SEED)
-    view = TerrainView(load_env_terrain(cfg))
-    (section,) = select_sections(view.terrain, "stepping_stones")
-    cfg = with_phase_budget(cfg, section)
+    cfg, view, section = _held_out_section("stepping_stones")
     search, search_cfg = search_baseline(cfg, cfg.episode.max_phases)
     assert search.min_gain_m == SEARCH_MIN_GAIN_M > 0.0
     moving_on = evaluate_policy(search, search_cfg, PlannerEnv(search_cfg, view=view, section=section))
