@@ -72,6 +72,13 @@ SEARCH_TURN_RAD = 0.1
 SEARCH_MIN_GAIN_M = 0.05
 
 
+def goal_direction(position: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+    """(N,2) horizontal unit vectors (world) from base ``position`` (N,3) towards ``goal`` (N,3):
+    the heading the search turns to and the direction a landing's gain is measured along."""
+    to_goal = goal[:, :2] - position[:, :2]
+    return to_goal / to_goal.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+
+
 def search_baseline(cfg, max_phases: int):
     """(the search crawl, the env config it runs in) for an env config ``cfg`` of a section."""
     search_cfg = search_env_config(cfg)
@@ -147,8 +154,8 @@ class SearchCrawl(HeightmapCrawl):
     def turned(self, phase: PhaseBatch, goal: torch.Tensor, actions: torch.Tensor, turn_rad: float) -> torch.Tensor:
         """``actions`` (N,A) from ``phase`` (N rows) turning the base towards ``goal`` (N,3) by the
         heading error, at most ``turn_rad``."""
-        to_goal = goal[:, :2] - phase.position[:, :2]
-        error = wrap_angle(torch.atan2(to_goal[:, 1], to_goal[:, 0]) - phase.yaw)
+        direction = goal_direction(phase.position, goal)
+        error = wrap_angle(torch.atan2(direction[:, 1], direction[:, 0]) - phase.yaw)
         out = actions.clone()
         out[:, self.names.index("base_dyaw")] = normalised_action(error.clamp(-turn_rad, turn_rad),
                                                                    self.cfg.base_dyaw_range_rad)
@@ -236,8 +243,7 @@ class SearchCrawl(HeightmapCrawl):
         if self.min_gain_m <= 0.0:
             return torch.ones(rows.numel(), k, self.footholds, dtype=torch.bool)
         goals = self.env.goal[rows].repeat_interleave(k * self.footholds, 0)
-        to_goal = goals[:, :2] - start.position[:, :2]
-        direction = to_goal / to_goal.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+        direction = goal_direction(start.position, goals)
         moved = (proposal.feet[..., :2] - start.feet[..., :2]) * (proposal.contacts & ~start.contacts)[..., None]
         gain = (moved.sum(1) * direction).sum(-1)
         return (gain >= self.min_gain_m).view(rows.numel(), k, self.footholds)
