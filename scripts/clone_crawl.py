@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Warm-start a planner actor by cloning a model-based crawl (behaviour cloning + DAgger), for PPO to refine.
 
-    python scripts/clone_crawl.py --init CHECKPOINT.pt --out CLONED.pt [--teacher heightmap|search]
+    python scripts/clone_crawl.py --init CHECKPOINT.pt --out CLONED.pt [--teacher heightmap|search|search_nearest]
         [--sections stairs_up,stairs_down,bridge] [--keep usual,SECTION,...] [--envs 256] [--steps 120]
         [--epochs 30] [--dagger 0] [--seed 0] [--std 0.1]
 
@@ -11,7 +11,12 @@ Teachers (planner/baselines.py, planner/search.py):
   decoding, so the crawl's actions mean to the actor what they meant to the env);
 - ``search``: the LP-search crawl, which asks the transition LP before it commits and steps up
   to 0.45 m along x (``search_env_config``). The clone is written with that env config (its
-  action decoding), so it is evaluated and trained in the decoding its teacher used.
+  action decoding), so it is evaluated and trained in the decoding its teacher used;
+- ``search_nearest``: the same search, but of the candidates it would take it labels the one
+  nearest the actor's own action (``SearchCrawl.nearest_feasible``): the --init actor's in the
+  first round, the clone's in the DAgger rounds. The search's choices are many-valued (which
+  base move, which of several landings past a gap); a fit to its first choice averages them,
+  a fit to the choice nearest the actor keeps the actor's own where the LP allows it.
 
 The teacher is rolled out on crossings of the given sections and on the terrain's usual
 episodes, recording (observation, teacher action) pairs; the actor's mean is fitted to the
@@ -52,12 +57,12 @@ from deepgait_warp.planner.search import SearchCrawl, search_env_config
 from deepgait_warp.planner.sections import select_sections, with_phase_budget
 from deepgait_warp.planner.terrain_view import TerrainView
 
-TEACHERS = ("heightmap", "search")
+TEACHERS = ("heightmap", "search", "search_nearest")
 
 
 def teacher_env_config(teacher: str, cfg):
     """The env config the teacher's actions are decoded in (and the clone is written with)."""
-    return search_env_config(cfg) if teacher == "search" else cfg
+    return search_env_config(cfg) if teacher in ("search", "search_nearest") else cfg
 
 
 class KeepActor:
@@ -72,22 +77,30 @@ class KeepActor:
         return reencode_foot_steps(self.actor(obs), self.actor_cfg, self.teacher_cfg)
 
 
-def make_teacher(teacher, env: PlannerEnv):
+def make_teacher(teacher, env: PlannerEnv, prefer=None):
+    """The labeller: ``teacher`` itself where it is callable, else the named crawl;
+    ``search_nearest`` labels nearest ``prefer``'s actions."""
     cfg = env.cfg
     if callable(teacher):
         return teacher
-    if teacher == "search":
-        return SearchCrawl(cfg.action, env.max_episode_length, cfg.episode.gap_depth_m).bind(env)
+    if teacher in ("search", "search_nearest"):
+        search = SearchCrawl(cfg.action, env.max_episode_length, cfg.episode.gap_depth_m).bind(env)
+        if teacher == "search":
+            return search
+        if prefer is None:
+            raise ValueError("the search_nearest teacher needs an actor to label nearest")
+        return lambda obs: search.nearest_feasible(obs, prefer(obs))
     return HeightmapCrawl(cfg.action, env.max_episode_length, cfg.episode.gap_depth_m)
 
 
 @torch.no_grad()
-def collect(cfg, view, section, steps: int, teacher, student=None) -> tuple[TensorDict, torch.Tensor, float]:
+def collect(cfg, view, section, steps: int, teacher, student=None, prefer=None) -> tuple[TensorDict, torch.Tensor, float]:
     """(observations, teacher actions, share of episodes ended at the goal) over ``steps`` phases;
     ``teacher`` is one of TEACHERS or a callable labeller (``KeepActor``); the env follows the
-    teacher, or ``student`` (DAgger) where one is given."""
+    teacher, or ``student`` (DAgger) where one is given; ``prefer``: the actor ``search_nearest``
+    labels nearest."""
     env = PlannerEnv(cfg, view=view, section=section)
-    label = make_teacher(teacher, env)
+    label = make_teacher(teacher, env, prefer)
     obs = env.get_observations()
     observations, actions = [], []
     ended = succeeded = 0
@@ -188,7 +201,10 @@ def main() -> int:
             seed = args.seed + 1000 * index + 100 * round_index
             name = section.name if section else "usual"
             labeller = keeper if name in keep else args.teacher
-            obs, target, esr = collect(dataclasses.replace(cfg, seed=seed), view, section, args.steps, labeller, student)
+            prefer = None
+            if args.teacher == "search_nearest":
+                prefer = student if student is not None else KeepActor(actor, own.action, base.action)
+            obs, target, esr = collect(dataclasses.replace(cfg, seed=seed), view, section, args.steps, labeller, student, prefer)
             obs_parts.append(obs)
             target_parts.append(target.clamp(-1.0, 1.0))
             driver = "labeller" if student is None else "clone"

@@ -64,19 +64,53 @@ def test_a_fit_to_the_search_crawl_moves_the_actor_towards_its_actions():
     assert after < 0.5 * before, (before, after)
 
 
-def test_the_clone_is_written_with_its_teachers_decoding_and_evaluates_in_it(tmp_path):
+def test_search_nearest_labels_lie_nearer_the_actor_than_the_search_s_own():
+    from deepgait_warp.learning.checkpoint import build_actor, load_checkpoint
+    from deepgait_warp.planner.config import load_env_terrain
+    from deepgait_warp.planner.env import PlannerEnv
+    from deepgait_warp.planner.evaluate import env_config_for
+    from deepgait_warp.planner.sections import select_sections, with_phase_budget
+    from deepgait_warp.planner.terrain_view import TerrainView
+
+    clone = load_script()
+    state = load_checkpoint(PLANNER)
+    own = env_config_for(state["meta"], "temple_ascent", 8, 3)
+    cfg = clone.teacher_env_config("search_nearest", own)
+    terrain = load_env_terrain(cfg)
+    section = select_sections(terrain, "gaps")[0]
+    env = PlannerEnv(with_phase_budget(cfg, section), view=TerrainView(terrain), section=section)
+    actor = build_actor(state["meta"])
+    actor.load_state_dict(state["actor_state_dict"])
+    keeper = clone.KeepActor(actor, own.action, cfg.action)
+    with pytest.raises(ValueError, match="needs an actor"):
+        clone.make_teacher("search_nearest", env)
+    plain, nearest = clone.make_teacher("search", env), clone.make_teacher("search_nearest", env, keeper)
+    obs, nearer = env.get_observations(), 0
+    for _ in range(4):
+        with torch.no_grad():
+            wanted = keeper(obs).clamp(-1.0, 1.0)
+        own_label, near_label = plain(obs), nearest(obs)
+        d_own, d_near = ((own_label - wanted) ** 2).sum(1), ((near_label - wanted) ** 2).sum(1)
+        assert torch.all(d_near <= d_own + 1e-5), (d_own, d_near)
+        nearer += int((d_near < d_own - 1e-3).sum())
+        obs, _, _, _ = env.step(near_label)
+    assert nearer > 0
+
+
+@pytest.mark.parametrize("teacher", ["search", "search_nearest"])
+def test_the_clone_is_written_with_its_teachers_decoding_and_evaluates_in_it(tmp_path, teacher):
     from deepgait_warp.learning.checkpoint import load_checkpoint
     from deepgait_warp.learning.run_config import env_table_of
     from deepgait_warp.planner.evaluate import env_config_for
 
     out = tmp_path / "clone.pt"
-    run = subprocess.run([sys.executable, str(SCRIPT), "--init", str(PLANNER), "--out", str(out), "--teacher", "search",
+    run = subprocess.run([sys.executable, str(SCRIPT), "--init", str(PLANNER), "--out", str(out), "--teacher", teacher,
                           "--sections", "gaps", "--keep", "usual", "--envs", "4", "--steps", "2", "--epochs", "1", "--dagger", "1",
                           "--seed", "1"], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr[-500:]
     meta = load_checkpoint(out)["meta"]
     shipped = load_checkpoint(PLANNER)["meta"]
-    assert meta["cloned_from"] == "search crawl" and meta["clone_dagger_rounds"] == 1 and meta["clone_keep"] == "usual"
+    assert meta["cloned_from"] == f"{teacher} crawl" and meta["clone_dagger_rounds"] == 1 and meta["clone_keep"] == "usual"
     assert meta["clone_pairs"] == 2 * 2 * 4 * 2            # rounds x collections (usual, gaps) x envs x steps
     assert env_table_of(meta, "planner")["action"]["foot_step_x_range_m"] == [-0.1, 0.45]
     assert env_config_for(meta, "temple_ascent", 2, 7).action.foot_step_x_range_m == (-0.1, 0.45)

@@ -8,7 +8,7 @@ import torch
 
 from deepgait_warp.cli import main
 from deepgait_warp.frames import rotate_xy_by_yaw, wrap_angle
-from deepgait_warp.planner.actions import action_names, action_value
+from deepgait_warp.planner.actions import action_names, action_value, decode_actions
 from deepgait_warp.planner.baselines import HeightmapCrawl, baseline_env_config
 from deepgait_warp.planner.config import default_config, load_env_terrain
 from deepgait_warp.planner.env import PlannerEnv
@@ -16,6 +16,7 @@ from deepgait_warp.planner.evaluate import SECTION_EVAL_SEED, evaluate_policy
 from deepgait_warp.planner.search import SEARCH_MIN_GAIN_M, SEARCH_STEP_X_RANGE_M, SearchCrawl, search_baseline, search_env_config
 from deepgait_warp.planner.sections import select_sections, with_phase_budget
 from deepgait_warp.planner.terrain_view import TerrainView
+from deepgait_warp.robot.anymal_b import LEG_NAMES
 from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE
 
 LH = 2
@@ -170,6 +171,63 @@ def test_where_no_leg_s_landing_gains_enough_the_crawl_s_leg_lifts_as_without_th
     assert torch.equal(search(obs), plain(obs))
     obs, _, dones, _ = env.step(search(obs))
     assert not dones.any() and torch.all(~env.phase.contacts[:, LH])
+
+
+def _landing_gains(env, before, actions):
+    """Each env's gain (m) towards the goal of the foot that ``actions`` lands from ``before``."""
+    proposal, _ = decode_actions(actions, before, env.view.height_at, env.cfg.action)
+    to_goal = env.goal[:, :2] - before.position[:, :2]
+    moved = (proposal.feet[..., :2] - before.feet[..., :2])[~before.contacts]
+    return (moved * (to_goal / to_goal.norm(dim=-1, keepdim=True))).sum(-1)
+
+
+def test_a_landing_takes_the_first_feasible_step_that_gains_enough():
+    env, search = _env(lambda prev, nxt: torch.ones(prev.num, dtype=torch.bool))
+    env.step(search(env.get_observations()))
+    before, obs = env.phase.clone(), env.get_observations()
+    search.min_gain_m = 0.0
+    nearest = _landing_gains(env, before, search(obs))
+    search.min_gain_m = 0.3
+    actions = search(obs)
+    gains = _landing_gains(env, before, actions)
+    assert bool((nearest < 0.3).any()), nearest          # the nominal step falls short somewhere
+    assert torch.all(gains >= 0.3 - 1e-4), gains
+    _, _, dones, _ = env.step(actions)
+    assert not dones.any() and torch.all(env.phase.contacts.all(1))
+
+
+def _long_landing(env, actions):
+    """``actions`` with the landing foot's step set to the longest the action allows."""
+    names = action_names(env.cfg.action)
+    out = actions.clone()
+    for row, leg in enumerate((~env.phase.contacts).float().argmax(1).tolist()):
+        out[row, names.index(f"{LEG_NAMES[leg]}_step_x")] = 1.0
+    return out
+
+
+@pytest.mark.parametrize("longest_m", [None, 0.35])
+def test_nearest_feasible_labels_keep_the_actor_s_choice_where_the_lp_allows_it(longest_m):
+    def accept(prev, nxt):
+        landing = (prev.contacts.sum(1) == 3) & nxt.contacts.all(1)
+        step = (nxt.feet[..., :2] - prev.feet[..., :2]).norm(dim=-1).amax(1)
+        return ~landing | (step <= (longest_m or 1e3))
+
+    env, search = _env(accept)
+    env.step(search(env.get_observations()))
+    before, obs = env.phase.clone(), env.get_observations()
+    first = search(obs)
+    label = search.nearest_feasible(obs, _long_landing(env, first))
+    assert search.prefer is None
+    first_gain, label_gain = _landing_gains(env, before, first), _landing_gains(env, before, label)
+    assert torch.all(label_gain >= first_gain - 1e-4), (first_gain, label_gain)
+    if longest_m is None:
+        assert torch.all(label_gain > first_gain + 0.05), (first_gain, label_gain)
+    else:
+        # the longest step is refused: the label is the feasible step nearest to it
+        moved = (decode_actions(label, before, env.view.height_at, env.cfg.action)[0].feet - before.feet)[..., :2]
+        assert torch.all(moved.norm(dim=-1).amax(1) <= longest_m + 1e-4)
+    _, _, dones, _ = env.step(label)
+    assert not dones.any() and torch.all(env.last_info["status"] == FEASIBLE)
 
 
 def test_nothing_feasible_proposes_the_first_candidate_and_the_env_refuses_it():

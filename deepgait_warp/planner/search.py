@@ -8,7 +8,8 @@ one batched LP call per phase, and takes the best feasible one:
 * a landing (3 -> 4 feet): ``footholds`` steps of different lengths (per column of the step grid,
   i.e. per step length, the flat, safe cell nearest the nominal foothold; columns nearest first),
   each with the neutral base; then the first with the base moved by each of ``BASE_MOVES``; the
-  first feasible one in that order;
+  first feasible one in that order that gains ``min_gain_m`` towards the goal (below), else the
+  first feasible one;
 * a lift (4 -> 3 feet): the neutral base, then the base moved by each of ``BASE_MOVES``, each also
   with the slower switch time ``slow_t_switch``. A lift is only as good as the landings it leaves
   open, so the search looks one phase ahead: from each lift candidate the LP checks the landing
@@ -127,6 +128,7 @@ class SearchCrawl(HeightmapCrawl):
         self.base_moves = torch.tensor(base_moves, dtype=torch.float32)
         self.slow_t_switch = slow_t_switch
         self.env = None
+        self.prefer = None         # (N,A) actions to label nearest to (``nearest_feasible``)
         self.lp_cases = 0          # LP checks asked for, lookahead included
         self.other_leg_lifts = 0   # lifts of a leg out of the crawl's order (module doc)
 
@@ -235,18 +237,22 @@ class SearchCrawl(HeightmapCrawl):
         landings = self.landing_variants(next_obs, self.turned(lifted, goals, super().__call__(next_obs), turn_rad))[:, : self.footholds]
         return [lift_pair, self._decode(landings.reshape(-1, a_dim), lifted, self.footholds)]
 
+    def _gains_enough(self, pair, goals: torch.Tensor) -> torch.Tensor:
+        """(M,) bool: the landings of ``pair`` (M starts, M proposals; ``goals`` (M,3)) that move
+        their foot at least ``min_gain_m`` towards the goal; all of them where the rule is off."""
+        start, proposal = pair
+        if self.min_gain_m <= 0.0:
+            return torch.ones(proposal.num, dtype=torch.bool)
+        direction = goal_direction(start.position, goals)
+        moved = (proposal.feet[..., :2] - start.feet[..., :2]) * (proposal.contacts & ~start.contacts)[..., None]
+        return (moved.sum(1) * direction).sum(-1) >= self.min_gain_m
+
     def _gaining(self, landing_pair, rows: torch.Tensor, k: int) -> torch.Tensor:
         """(m, k, footholds) bool: the lookahead landings (``landing_pair``, from ``_lift_pairs`` of
         env ``rows`` (m,) with k lifts each) that move their foot at least ``min_gain_m`` towards
         the goal."""
-        start, proposal = landing_pair
-        if self.min_gain_m <= 0.0:
-            return torch.ones(rows.numel(), k, self.footholds, dtype=torch.bool)
         goals = self.env.goal[rows].repeat_interleave(k * self.footholds, 0)
-        direction = goal_direction(start.position, goals)
-        moved = (proposal.feet[..., :2] - start.feet[..., :2]) * (proposal.contacts & ~start.contacts)[..., None]
-        gain = (moved.sum(1) * direction).sum(-1)
-        return (gain >= self.min_gain_m).view(rows.numel(), k, self.footholds)
+        return self._gains_enough(landing_pair, goals).view(rows.numel(), k, self.footholds)
 
     def _pick_lift(self, lift_ok: torch.Tensor, ahead_ok: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(choice (m,), found (m,)): of k1 lifts (``lift_ok`` (m,k1)), the one whose best open
@@ -256,6 +262,28 @@ class SearchCrawl(HeightmapCrawl):
         best = torch.where(ahead_ok.any(2), ahead_ok.float().argmax(2), torch.full((m, k1), f))
         score = torch.where(lift_ok & (best < f), best * k1 + torch.arange(k1), torch.full((m, k1), f * k1))
         return score.argmin(1), score.amin(1) < f * k1
+
+    def _choose(self, usable: torch.Tensor, candidates: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
+        """(m,) index of the candidate (``candidates`` (m,k,A), ``usable`` (m,k)) of env ``rows``
+        (m,) to take: the first usable one, or with ``prefer`` set the usable one nearest the
+        preferred action; 0 where none is usable."""
+        if self.prefer is None:
+            return torch.where(usable.any(1), usable.float().argmax(1), 0)
+        distance = (candidates - self.prefer[rows, None].to(candidates)).square().sum(-1)
+        return torch.where(usable.any(1), torch.where(usable, distance, torch.inf).argmin(1), 0)
+
+    @torch.no_grad()
+    def nearest_feasible(self, obs, actions: torch.Tensor) -> torch.Tensor:
+        """(N,A) the search's answer to ``obs`` with each choice among the candidates it would
+        take (feasible, gaining, a landing open after a lift) made nearest ``actions`` (N,A; clipped to
+        the action box) instead of first in its order: labels for a learned planner that keep its
+        own choices where the LP allows them (``scripts/clone_crawl.py --teacher search_nearest``).
+        Where the crawl's leg has no such lift, the search's own fallback."""
+        self.prefer = actions.clamp(-1.0, 1.0)
+        try:
+            return self(obs)
+        finally:
+            self.prefer = None
 
     def __call__(self, obs) -> torch.Tensor:
         if self.env is None:
@@ -293,7 +321,12 @@ class SearchCrawl(HeightmapCrawl):
         verdicts = self._check(pairs)
         if land is not None:
             ok = verdicts.pop(0).view(land.shape[:2])
-            out[land_at] = land[torch.arange(land.shape[0]), torch.where(ok.any(1), ok.float().argmax(1), 0)]
+            # the landing the lookahead counted on: the first feasible one that gains, else the
+            # first feasible one
+            goals = env.goal[rows[land_at]].repeat_interleave(land.shape[1], 0)
+            gains = ok & self._gains_enough(pairs[0], goals).view(land.shape[:2])
+            usable = torch.where(gains.any(1, keepdim=True), gains, ok)
+            out[land_at] = land[torch.arange(land.shape[0]), self._choose(usable, land, rows[land_at])]
             found[land_at] = ok.any(1)
         if lifts is None:
             return out, found
@@ -301,6 +334,8 @@ class SearchCrawl(HeightmapCrawl):
         lift_ok, ahead_ok = verdicts[0].view(-1, k1), verdicts[1].view(-1, k1, self.footholds)
         gaining = self._gaining(pairs[-1], rows[lift_at], k1)
         choice, lift_found = self._pick_lift(lift_ok, ahead_ok & gaining)
+        if self.prefer is not None:
+            choice = self._choose(lift_ok & (ahead_ok & gaining).any(2), lifts, rows[lift_at])
         out[lift_at] = lifts[torch.arange(lift_at.numel()), choice]
         stuck = (~lift_found).nonzero().squeeze(1)
         if stuck.numel():
