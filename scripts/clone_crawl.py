@@ -95,7 +95,8 @@ def make_teacher(teacher, env: PlannerEnv, prefer=None):
 
 @torch.no_grad()
 def collect(cfg, view, section, steps: int, teacher, student=None, prefer=None) -> tuple[TensorDict, torch.Tensor, float]:
-    """(observations, teacher actions, share of episodes ended at the goal) over ``steps`` phases;
+    """(observations, teacher actions, share of episodes ended at the goal (nan where none ended))
+    over ``steps`` phases;
     ``teacher`` is one of TEACHERS or a callable labeller (``KeepActor``); the env follows the
     teacher, or ``student`` (DAgger) where one is given; ``prefer``: the actor ``search_nearest``
     labels nearest."""
@@ -111,7 +112,7 @@ def collect(cfg, view, section, steps: int, teacher, student=None, prefer=None) 
         obs, _, dones, extras = env.step(a if student is None else student(obs))
         ended += int(dones.sum())
         succeeded += int(extras["episode"]["success"].sum())
-    return torch.cat(observations), torch.cat(actions), succeeded / max(ended, 1)
+    return torch.cat(observations), torch.cat(actions), succeeded / ended if ended else float("nan")
 
 
 def fit(actor, obs, target, epochs: int, t0: float, label: str) -> None:
@@ -208,8 +209,9 @@ def main() -> int:
             obs_parts.append(obs)
             target_parts.append(target.clamp(-1.0, 1.0))
             driver = "labeller" if student is None else "clone"
+            ended = "no episode ended" if esr != esr else f"{100 * esr:.1f} % of ended episodes at the goal"
             print(f"round {round_index}: {name} episodes labelled by {'--init' if name in keep else args.teacher}: "
-                  f"{len(target)} pairs, {driver} drove, {100 * esr:.1f} % of ended episodes at the goal ({time.perf_counter() - t0:.0f} s)", flush=True)
+                  f"{len(target)} pairs, {driver} drove, {ended} ({time.perf_counter() - t0:.0f} s)", flush=True)
         fit(actor, torch.cat(obs_parts), torch.cat(target_parts), args.epochs, t0, f"round {round_index}")
     n = sum(len(t) for t in target_parts)
     with torch.no_grad():

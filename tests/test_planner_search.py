@@ -113,6 +113,23 @@ def test_a_lift_the_lp_refuses_at_the_neutral_base_is_retried_slower():
     assert not dones.any() and torch.all(env.last_info["status"] == FEASIBLE)
 
 
+def test_a_lift_the_lp_refuses_at_the_neutral_height_is_retried_from_a_lower_base():
+    # lifts only where the base comes down by more than 4 cm (the lowered variant: 6 cm)
+    def accept(prev, nxt):
+        return ~_lifts(prev, nxt) | (nxt.position[:, 2] < prev.position[:, 2] - 0.04)
+
+    env, search = _env(accept)
+    a = search(env.get_observations())
+    _, _, dones, _ = env.step(a)
+    assert not dones.any() and torch.all(env.last_info["status"] == FEASIBLE)
+    # without the lowered variants the envs whose neutral base stays higher are refused
+    plain_env, plain = _env(accept)
+    plain.lowered_base = None
+    _, _, refused, _ = plain_env.step(plain(plain_env.get_observations()))
+    h = action_names(env.cfg.action).index("base_height")
+    assert bool(refused.any()) and torch.all(a[refused, h] == search.lowered_base), (refused, a[:, h])
+
+
 def test_the_search_looks_one_phase_ahead_for_a_lift_that_leaves_a_landing_open():
     # every lift is accepted, but a landing only after a slow (t_switch > 0.7 s) three-foot phase
     def accept(prev, nxt):
@@ -299,7 +316,7 @@ def test_the_search_crawl_crosses_temple_ascent_s_gaps_where_the_heightmap_crawl
     crawl_cfg = baseline_env_config(cfg)
     crawl = HeightmapCrawl(crawl_cfg.action, crawl_cfg.episode.max_phases, crawl_cfg.episode.gap_depth_m)
     blind = evaluate_policy(crawl, crawl_cfg, PlannerEnv(crawl_cfg, view=view, section=section))
-    assert found["esr"] >= 0.6, found
+    assert found["esr"] >= 0.75, found      # measured 11 of 12
     assert blind["esr"] == 0.0, blind
     assert found["infeasible_rate"] <= 0.25, found
 
@@ -312,6 +329,7 @@ def test_on_the_stepping_stones_the_search_moves_on_where_a_foot_would_step_in_p
     moving_on = evaluate_policy(search, search_cfg, PlannerEnv(search_cfg, view=view, section=section))
     search.min_gain_m = 0.0
     in_place = evaluate_policy(search, search_cfg, PlannerEnv(search_cfg, view=view, section=section))
-    # measured on these 12 episodes: 3 crossings with the rule, none without (docs/results.md)
-    assert moving_on["esr"] >= 2 / 12 and moving_on["esr"] > in_place["esr"], (moving_on, in_place)
+    # measured on these 12 episodes: 8 crossings with the rule (3 where only the lift followed it),
+    # none without (docs/results.md)
+    assert moving_on["esr"] >= 6 / 12 and moving_on["esr"] > in_place["esr"], (moving_on, in_place)
     assert moving_on["infeasible_rate"] <= 0.1, moving_on

@@ -11,7 +11,10 @@ one batched LP call per phase, and takes the best feasible one:
   first feasible one in that order that gains ``min_gain_m`` towards the goal (below), else the
   first feasible one;
 * a lift (4 -> 3 feet): the neutral base, then the base moved by each of ``BASE_MOVES``, each also
-  with the slower switch time ``slow_t_switch``. A lift is only as good as the landings it leaves
+  with the slower switch time ``slow_t_switch`` and, at the usual time, with the base lowered to
+  ``lowered_base`` (normalised height action; -1: the range's 6 cm below the neutral height): on
+  stairs up the hind feet two treads below the front ones reach their next tread only from a
+  lower base. A lift is only as good as the landings it leaves
   open, so the search looks one phase ahead: from each lift candidate the LP checks the landing
   candidates the next phase would choose from, and the lift whose best open landing ranks highest
   wins (ties to the earlier lift);
@@ -35,7 +38,7 @@ infeasible, as any planner's would. It reads the env's phase, terrain and transi
 (``SEARCH_STEP_X_RANGE_M``; ``search_env_config``) where most shipped policies' actions end at
 0.3 m. In deployment it plans against a ``PlanningContext``: the replanned robots' measured
 phases and the deployment's LP. It is the model-based reference for what the MDP allows on a section, at 100-250 LP
-checks per environment and phase (a lift: 18 candidates and 18 x 8 landings one phase ahead, three
+checks per environment and phase (a lift: 27 candidates and 27 x 8 landings one phase ahead, three
 times as many again where the other legs are searched; a landing: 16), and a teacher a learned
 planner can be cloned from.
 """
@@ -68,6 +71,9 @@ SEARCH_STEP_X_RANGE_M = (-0.1, 0.45)
 # Largest turn towards the goal per phase (rad): every candidate turns the base by the heading
 # error, clipped to this.
 SEARCH_TURN_RAD = 0.1
+# The lifts' third set of variants sets the base height action to this (normalised; the range's
+# lower end) at the usual switch time; None: no such set (module doc).
+SEARCH_LOWERED_BASE = -1.0
 # A lift counts as leaving a landing open only where that landing moves its foot at least this far
 # (m) towards the goal; where no leg's lift does, any feasible landing counts (module doc).
 SEARCH_MIN_GAIN_M = 0.05
@@ -119,7 +125,8 @@ class PlanningContext:
 class SearchCrawl(HeightmapCrawl):
     def __init__(self, action_cfg: ActionConfig, max_phases: int, gap_depth_m: float, footholds: int = 8,
                  base_moves=BASE_MOVES, slow_t_switch: float = 0.5, lead_m: float = SEARCH_LEAD_M,
-                 turn_rad: float = SEARCH_TURN_RAD, min_gain_m: float = SEARCH_MIN_GAIN_M):
+                 turn_rad: float = SEARCH_TURN_RAD, min_gain_m: float = SEARCH_MIN_GAIN_M,
+                 lowered_base: float | None = SEARCH_LOWERED_BASE):
         super().__init__(action_cfg, max_phases, gap_depth_m, lead_m=lead_m)
         self.turn_rad = turn_rad
         self.min_gain_m = min_gain_m
@@ -127,6 +134,7 @@ class SearchCrawl(HeightmapCrawl):
         self.step_columns = int(torch.unique(self.candidates[:, 0]).numel())
         self.base_moves = torch.tensor(base_moves, dtype=torch.float32)
         self.slow_t_switch = slow_t_switch
+        self.lowered_base = lowered_base
         self.env = None
         self.prefer = None         # (N,A) actions to label nearest to (``nearest_feasible``)
         self.lp_cases = 0          # LP checks asked for, lookahead included
@@ -164,16 +172,22 @@ class SearchCrawl(HeightmapCrawl):
         return out
 
     def lift_variants(self, base: torch.Tensor) -> torch.Tensor:
-        """(N, 2(1+M), A): the lift ``base`` (N,A) with the neutral base, then moved by each of the M
-        ``base_moves``; then all of those with the slower switch time."""
-        ox, oy, ts = (self.names.index(k) for k in ("base_offset_x", "base_offset_y", "t_switch"))
+        """(N, 3(1+M), A): the lift ``base`` (N,A) with the neutral base, then moved by each of the M
+        ``base_moves``; then all of those with the slower switch time; then all of the first with
+        the base lowered to ``lowered_base`` (2(1+M) without it)."""
+        ox, oy, ts, h = (self.names.index(k) for k in ("base_offset_x", "base_offset_y", "t_switch", "base_height"))
         moves = self.base_moves.to(base)
         lift = base[:, None].repeat(1, 1 + moves.shape[0], 1)
         lift[:, 1:, ox] = moves[:, 0]
         lift[:, 1:, oy] = moves[:, 1]
         slow = lift.clone()
         slow[..., ts] = self.slow_t_switch
-        return torch.cat([lift, slow], 1)
+        variants = [lift, slow]
+        if self.lowered_base is not None:
+            low = lift.clone()
+            low[..., h] = self.lowered_base
+            variants.append(low)
+        return torch.cat(variants, 1)
 
     def landing_variants(self, obs, base: torch.Tensor) -> torch.Tensor:
         """(N, footholds + M, A): the landing ``base`` (N,A) with the spread footholds of the foot
