@@ -97,7 +97,7 @@ def register_eval(subparsers) -> None:
     p.add_argument("--plot", default=None, help="with --course: a bar chart of where the courses end (.png)")
     p.add_argument("--no-baselines", action="store_true", help="with --section/--sections/--course: the policy only")
     p.add_argument("--search-baseline", action="store_true",
-                   help="with --section/--sections: the LP-search crawl too (planner/search.py; 100-250 LP "
+                   help="with --section/--sections: the LP-search crawl too (planner/search.py; 120-320 LP "
                         "checks per environment and phase, 100-300 times the heightmap crawl's time)")
     p.add_argument("--feasibility", choices=("lp", "static"), default="lp",
                    help="transition check to evaluate under (default: the LP)")

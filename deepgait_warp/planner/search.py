@@ -37,7 +37,7 @@ infeasible, as any planner's would. It reads the env's phase, terrain and transi
 (``bind``), which a learned planner never does, and it steps up to 0.45 m
 (``SEARCH_STEP_X_RANGE_M``; ``search_env_config``) where most shipped policies' actions end at
 0.3 m. In deployment it plans against a ``PlanningContext``: the replanned robots' measured
-phases and the deployment's LP. It is the model-based reference for what the MDP allows on a section, at 100-250 LP
+phases and the deployment's LP. It is the model-based reference for what the MDP allows on a section, at 120-320 LP
 checks per environment and phase (a lift: 27 candidates and 27 x 8 landings one phase ahead, three
 times as many again where the other legs are searched; a landing: 16), and a teacher a learned
 planner can be cloned from.
@@ -347,9 +347,11 @@ class SearchCrawl(HeightmapCrawl):
         k1 = lifts.shape[1]
         lift_ok, ahead_ok = verdicts[0].view(-1, k1), verdicts[1].view(-1, k1, self.footholds)
         gaining = self._gaining(pairs[-1], rows[lift_at], k1)
-        choice, lift_found = self._pick_lift(lift_ok, ahead_ok & gaining)
-        if self.prefer is not None:
-            choice = self._choose(lift_ok & (ahead_ok & gaining).any(2), lifts, rows[lift_at])
+        if self.prefer is None:
+            choice, lift_found = self._pick_lift(lift_ok, ahead_ok & gaining)
+        else:
+            usable = lift_ok & (ahead_ok & gaining).any(2)
+            choice, lift_found = self._choose(usable, lifts, rows[lift_at]), usable.any(1)
         out[lift_at] = lifts[torch.arange(lift_at.numel()), choice]
         stuck = (~lift_found).nonzero().squeeze(1)
         if stuck.numel():
