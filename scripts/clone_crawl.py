@@ -38,6 +38,7 @@ from __future__ import annotations
 import argparse
 import copy
 import dataclasses
+import math
 import time
 
 import torch
@@ -179,6 +180,9 @@ def main() -> int:
         if keep and differing:
             raise UserInputError(f"--keep: {args.init!r} decodes {', '.join(differing)} otherwise than the "
                                  f"{args.teacher} crawl, so its actions cannot label for it; expected no --keep")
+        if args.teacher == "search_nearest" and differing:
+            raise UserInputError(f"--teacher: {args.init!r} decodes {', '.join(differing)} otherwise than the "
+                                 f"search, so search_nearest cannot label nearest its actions; expected --teacher search")
     except UserInputError as exc:
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
     torch.manual_seed(args.seed)
@@ -193,7 +197,9 @@ def main() -> int:
     actor = build_actor(meta)
     actor.load_state_dict(state["actor_state_dict"])
     actor.eval()
-    keeper = KeepActor(actor, own.action, base.action) if keep else None
+    # the --init actor as it is, in the teacher's decoding: labels for --keep, and in the first
+    # round the actions search_nearest labels nearest
+    init_actor = KeepActor(actor, own.action, base.action) if keep or args.teacher == "search_nearest" else None
     obs_parts, target_parts = [], []
     for round_index in range(args.dagger + 1):
         student = None if round_index == 0 else actor
@@ -201,15 +207,13 @@ def main() -> int:
             # each collection draws its own episodes (a section named twice is twice the data, not a copy)
             seed = args.seed + 1000 * index + 100 * round_index
             name = section.name if section else "usual"
-            labeller = keeper if name in keep else args.teacher
-            prefer = None
-            if args.teacher == "search_nearest":
-                prefer = student if student is not None else KeepActor(actor, own.action, base.action)
+            labeller = init_actor if name in keep else args.teacher
+            prefer = (student if student is not None else init_actor) if args.teacher == "search_nearest" else None
             obs, target, esr = collect(dataclasses.replace(cfg, seed=seed), view, section, args.steps, labeller, student, prefer)
             obs_parts.append(obs)
             target_parts.append(target.clamp(-1.0, 1.0))
             driver = "labeller" if student is None else "clone"
-            ended = "no episode ended" if esr != esr else f"{100 * esr:.1f} % of ended episodes at the goal"
+            ended = "no episode ended" if math.isnan(esr) else f"{100 * esr:.1f} % of ended episodes at the goal"
             print(f"round {round_index}: {name} episodes labelled by {'--init' if name in keep else args.teacher}: "
                   f"{len(target)} pairs, {driver} drove, {ended} ({time.perf_counter() - t0:.0f} s)", flush=True)
         fit(actor, torch.cat(obs_parts), torch.cat(target_parts), args.epochs, t0, f"round {round_index}")

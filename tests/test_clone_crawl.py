@@ -31,7 +31,9 @@ def test_the_clone_script_refuses_bad_input_in_one_line(tmp_path):
                           (["--init", str(PLANNER), "--seed", "7"], "held-out evaluation seed"),
                           # the flat planner decodes its attitude from the level, the search from the ground
                           (["--init", str(PLANNER.with_name("planner_flat_world.pt")), "--teacher", "search",
-                            "--sections", "flat", "--keep", "usual"], "attitude_reference")):
+                            "--sections", "flat", "--keep", "usual"], "attitude_reference"),
+                          (["--init", str(PLANNER.with_name("planner_flat_world.pt")), "--teacher", "search_nearest",
+                            "--sections", "flat"], "search_nearest cannot label nearest")):
         run = subprocess.run([sys.executable, str(SCRIPT), *argv, "--out", str(out)], capture_output=True, text=True)
         lines = [l for l in run.stderr.splitlines() if "error" in l]
         assert run.returncode == 2 and len(lines) == 1 and message in lines[0], (argv, run.stderr[-300:])
