@@ -20,6 +20,33 @@ def int_at_least(low: int):
     return parse
 
 
+def int_in_range(low: int, high: int):
+    """An argparse ``type=`` accepting integers ``low`` to ``high``."""
+
+    def parse(text: str) -> int:
+        value = int_at_least(low)(text)
+        if value > high:
+            raise argparse.ArgumentTypeError(f"{value} is out of range; expected an integer {low} to {high}")
+        return value
+
+    return parse
+
+
+def float_in_range(low: float, high: float):
+    """An argparse ``type=`` accepting finite numbers ``low`` to ``high``."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number; expected a number {low} to {high}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{value} is out of range; expected a number {low} to {high}")
+        return value
+
+    return parse
+
+
 def add_init_from_argument(parser, kind: str, example: str) -> None:
     """The ``--init-from CHECKPOINT`` option of ``deepgait train <kind>`` (handled by
     ``learning.init_from.resume_or_init_from``)."""

@@ -61,7 +61,7 @@ def test_continue_from_keeps_the_phase_and_restarts_the_budget():
 def test_courses_cli_reports_every_course_and_draws_where_they_end(tmp_path, capsys):
     out = tmp_path / "course.png"
     assert main(["eval", "planner", "--terrain", "temple_ascent", "--course", "--episodes", "4",
-                 "--plot", str(out), "--json"]) == 0
+                 "--plot", str(out), "--retries", "2", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["courses"] == 4 and result["seed"] == 7 and result["waypoints"] >= 15
     failed = sum(result["failures_by_section"].values())
@@ -73,6 +73,10 @@ def test_courses_cli_reports_every_course_and_draws_where_they_end(tmp_path, cap
     zero = result["baselines"]["zero actions"]
     assert zero["completed_rate"] == 0.0 and zero["waypoints"] == result["waypoints"]
     assert zero["endings"] == {"time out": 4}  # standing still reaches no waypoint
+    # the policy with LP-checked retries on the same courses gets at least as far as without
+    checked = result["with_retries"]
+    assert checked["retries"] == 2 and checked["waypoints"] == result["waypoints"]
+    assert checked["mean_waypoints_reached"] >= result["mean_waypoints_reached"]
 
 
 def test_course_options_are_checked(capsys):

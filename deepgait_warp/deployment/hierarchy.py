@@ -45,6 +45,7 @@ from deepgait_warp.deployment.config import DeploymentConfig
 from deepgait_warp.deployment.outcomes import BODY_CONTACT, FELL, INFEASIBLE, REACHED, RUNNING, TIME_OUT, TIPPED_OVER
 from deepgait_warp.frames import base_to_world, matrix_to_rpy, rotate_xy_by_yaw, rpy_to_matrix, yaw_to_quat
 from deepgait_warp.planner.actions import decode_actions, neutral_base
+from deepgait_warp.planner.checked import draw_candidates, first_feasible
 from deepgait_warp.planner.config import PlannerEnvConfig
 from deepgait_warp.planner.observations import observe_phases
 from deepgait_warp.planner.search import PlanningContext
@@ -281,13 +282,11 @@ class Hierarchy:
         cfg = self.cfg
         bad = (~accepted).nonzero().squeeze(1)
         k = cfg.retry_candidates
-        src = bad.repeat_interleave(k)
-        noise = torch.randn(src.numel(), actions.shape[1], generator=self.gen, device=self.device)
-        candidate = actions[src] + cfg.retry_noise * noise
+        src, candidate = draw_candidates(actions, bad, k, cfg.retry_noise, self.gen)
         tried, _ = decode_actions(candidate, now.select(src), self.view.height_at, self.planner_cfg.action)
         ok = (self.transition(timed.select(src), tried) == FEASIBLE).view(-1, k)
-        found = ok.any(1)
-        pick = (torch.arange(bad.numel(), device=self.device) * k + ok.float().argmax(1))[found]
+        found, pick = first_feasible(ok)
+        pick = pick[found]
         if bool(found.any()):
             proposal.set_rows(bad[found], tried.select(pick))
             self.retries[rows[bad[found]]] += 1

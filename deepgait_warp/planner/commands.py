@@ -9,7 +9,7 @@ import json
 from pathlib import Path
 
 from deepgait_warp.cli_output import quiet_stdout
-from deepgait_warp.cli_types import add_init_from_argument, int_at_least
+from deepgait_warp.cli_types import add_init_from_argument, float_in_range, int_at_least, int_in_range
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.terrain.scenario import scenario_names
 
@@ -99,6 +99,13 @@ def register_eval(subparsers) -> None:
     p.add_argument("--search-baseline", action="store_true",
                    help="with --section/--sections: the LP-search crawl too (planner/search.py; 120-320 LP "
                         "checks per environment and phase, 100-300 times the heightmap crawl's time)")
+    p.add_argument("--retries", type=int_in_range(0, 256), default=0,
+                   help="with --section/--sections/--course: also the policy with this many LP-checked retries "
+                        "per refused proposal (actions drawn around its own, the first feasible taken; "
+                        "planner/checked.py, as the deployment retries); default 0: none")
+    p.add_argument("--retry-noise", type=float_in_range(0.0, 2.0), default=0.3,
+                   help="with --retries: standard deviation of the retries' draws in the normalised action space "
+                        "(default 0.3, the deployment's)")
     p.add_argument("--feasibility", choices=("lp", "static"), default="lp",
                    help="transition check to evaluate under (default: the LP)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -179,6 +186,8 @@ def cmd_eval(args) -> int:
         raise UserInputError("--search-baseline: only with --section or --sections")
     if args.search_baseline and args.no_baselines:
         raise UserInputError("--search-baseline: not with --no-baselines; expected one of the two")
+    if args.retries > 0 and args.section is None and args.sections is None and not args.course:
+        raise UserInputError("--retries: only with --section, --sections or --course")
     if args.course:
         return _cmd_eval_course(args)
     section = args.section or args.sections
@@ -206,8 +215,8 @@ def _cmd_eval_sections(args, section: str) -> int:
         policy = load_planner_policy(path)
         result = evaluate_sections(policy, policy.meta, args.terrain, section, args.episodes, seed,
                                    feasibility=args.feasibility, baselines=not args.no_baselines,
-                                   search=args.search_baseline,
-                                   **_terrain_overrides(args))
+                                   search=args.search_baseline, retries=args.retries,
+                                   retry_noise=args.retry_noise, **_terrain_overrides(args))
     result["policy_path"] = str(path)
     print(json.dumps(result, indent=2) if args.json else format_section_table(result, path))
     return 0
@@ -227,6 +236,12 @@ def _cmd_eval_course(args) -> int:
         path, policy, cfg = _policy_and_config(args, args.episodes)
         cfg = dataclasses.replace(cfg, episode=dataclasses.replace(cfg.episode, start_region="start", goal_region=""))
         result = run_courses(policy, cfg, spacing)
+        if args.retries > 0:  # the same courses, the policy's refused proposals retried
+            from deepgait_warp.planner.checked import CheckedPlanner
+
+            checked = CheckedPlanner(policy, args.retries, args.retry_noise, args.seed)
+            result["with_retries"] = run_courses(checked, cfg, spacing) | {"retries": args.retries,
+                                                                          "retry_noise": args.retry_noise}
         if not args.no_baselines:  # the same courses (same seed, starts and waypoints)
             from deepgait_warp.planner.baselines import baseline_env_config, baseline_policies
 

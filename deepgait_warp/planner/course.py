@@ -87,6 +87,7 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
     """``cfg.num_envs`` courses of ``policy`` (deterministic actions) from the start region; returns
     the share completed, the failures per section and per ending, and each course's record."""
     from deepgait_warp.planner.env import PlannerEnv
+    from deepgait_warp.planner.evaluate import bind_policy
     from deepgait_warp.planner.sections import course_sections
 
     if not 0.2 <= spacing_m <= 5.0:
@@ -94,6 +95,7 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
     axis = course_axis(cfg.terrain)
     t0 = time.perf_counter()
     env = PlannerEnv(cfg, view=view)
+    bind_policy(policy, env)
     sections = course_sections(env.view.terrain, "xy"[axis])
     n = env.num_envs
     waypoints = course_waypoints(env.view, env.phase.position.cpu(), axis, spacing_m, cfg.seed).to(env.device)
@@ -161,6 +163,11 @@ def format_course_report(result: dict, policy_path) -> str:
         lines.append(f"  {name:<16} {count:>5}  ({100 * count / max(result['courses'], 1):.1f} %)")
     lines.append("endings of the failed courses: " + (", ".join(f"{k} {v}" for k, v in result["endings"].items())
                                                       or "none"))
+    checked = result.get("with_retries")
+    if checked is not None:
+        worst = max(checked["failures_by_section"].items(), key=lambda kv: kv[1])
+        lines.append(f"policy with {checked['retries']} LP-checked retries: completed {100 * checked['completed_rate']:5.1f} %, "
+                     f"waypoints reached {checked['mean_waypoints_reached']:.1f}, most failures at {worst[0]} ({worst[1]})")
     for name, base in result.get("baselines", {}).items():
         worst = max(base["failures_by_section"].items(), key=lambda kv: kv[1])
         lines.append(f"baseline {name:<16} completed {100 * base['completed_rate']:5.1f} %, waypoints reached "

@@ -140,14 +140,16 @@ def training_seed(meta: dict | None) -> int | None:
 
 def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choice: str, episodes: int,
                       seed: int, feasibility: str = "lp", baselines: bool = True, search: bool = False,
-                      **overrides) -> dict:
+                      retries: int = 0, retry_noise: float = 0.3, **overrides) -> dict:
     """ESR of ``policy`` (and the baselines, on the same episodes) per section of the terrain.
 
     Every (section, policy) row runs ``episodes`` episodes in a fresh env with the same seed, so all
     policies start from the same phases towards the same goals. A section's phase budget is
     ``sections.phase_budget`` (its episodes are longer than the training ones). ``overrides``: config
     fields such as ``terrain_seed`` or ``terrain_file`` (held-out layouts and terrain variants).
-    ``search``: the LP-search crawl (``planner/search.py``) too, a row after the baselines."""
+    ``search``: the LP-search crawl (``planner/search.py``) too, a row after the baselines.
+    ``retries`` > 0: also the policy with that many LP-checked retries per refused proposal
+    (``planner/checked.py``, Gaussian of ``retry_noise``), a row after the policy's."""
     from deepgait_warp.planner.baselines import baseline_env_config, baseline_policies
     from deepgait_warp.planner.env import PlannerEnv
     from deepgait_warp.planner.sections import phase_budget, select_sections
@@ -165,6 +167,10 @@ def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choi
         cfg = env_config_for(meta, terrain_name, episodes, seed, feasibility=feasibility,
                              episode=dict(to_dict(ep), max_phases=budget), **overrides)
         policies = {"policy": (policy, cfg)}
+        if retries > 0:
+            from deepgait_warp.planner.checked import CHECKED_NAME, CheckedPlanner
+
+            policies[CHECKED_NAME] = (CheckedPlanner(policy, retries, retry_noise, seed), cfg)
         if baselines:
             baseline_cfg = baseline_env_config(cfg)
             policies |= {name: (pol, baseline_cfg) for name, pol in
@@ -181,7 +187,7 @@ def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choi
             if hasattr(pol, "lp_cases"):
                 rows[-1]["lp_checks_per_phase"] = pol.lp_cases / max(env.steps * episodes, 1)
     return {"terrain": terrain_name, "terrain_seed": base_cfg.terrain_seed, "terrain_file": base_cfg.terrain_file,
-            "seed": seed,
+            "seed": seed, "retries": retries, "retry_noise": retry_noise if retries > 0 else None,
             "training_seed": training_seed(meta), "feasibility": feasibility, "rows": rows}
 
 

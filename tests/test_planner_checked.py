@@ -1,0 +1,140 @@
+"""LP-checked retries of a learned planner (planner/checked.py, issue 12): a refused proposal is
+replaced by the first feasible action drawn around the policy's own; the same draws as the
+deployment's retries; seeded; the section table and the course report carry the row."""
+
+import json
+
+import pytest
+import torch
+
+from deepgait_warp.cli import main
+from deepgait_warp.planner.actions import action_names
+from deepgait_warp.planner.checked import CHECKED_NAME, CheckedPlanner, draw_candidates, first_feasible
+from deepgait_warp.planner.config import default_config
+from deepgait_warp.planner.env import PlannerEnv
+from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE
+
+
+class Rule:
+    """A transition check accepting what ``accept(prev, nxt)`` (N,) bool says, counting its cases."""
+
+    def __init__(self, accept):
+        self.accept = accept
+        self.cases = 0
+
+    def __call__(self, prev, nxt):
+        self.cases += prev.num
+        return torch.where(self.accept(prev, nxt), FEASIBLE, INFEASIBLE).to(torch.int64)
+
+
+def _only_forward_bases(prev, nxt):
+    """Accept only proposals whose base moves forward (base frame x) by more than 2 cm."""
+    step = nxt.position[:, :2] - prev.position[:, :2]
+    forward = step[:, 0] * torch.cos(prev.yaw) + step[:, 1] * torch.sin(prev.yaw)
+    return forward > 0.02
+
+
+class Constant:
+    """A 'policy' proposing one fixed action for every environment."""
+
+    def __init__(self, action):
+        self.action = action
+
+    def __call__(self, obs):
+        return self.action.expand(obs["state"].shape[0], -1).clone()
+
+
+def _env(accept, n=8, seed=3):
+    cfg = default_config("flat_world", num_envs=n, seed=seed)
+    return PlannerEnv(cfg, transition=Rule(accept))
+
+
+def _backwards_action(env):
+    """Four feet kept, the base offset action at its backward end: refused by ``_only_forward_bases``."""
+    names = action_names(env.cfg.action)
+    a = torch.zeros(len(names))
+    a[0] = 1.0                               # contact logits: keep all four feet (config 0)
+    a[names.index("base_offset_x")] = -1.0
+    return a
+
+
+def test_draws_are_k_per_row_around_the_rows_actions_and_first_feasible_finds_the_first():
+    actions = torch.arange(12.0).view(3, 4)
+    src, cand = draw_candidates(actions, torch.tensor([0, 2]), 5, 0.0, torch.Generator().manual_seed(0))
+    assert src.tolist() == [0] * 5 + [2] * 5
+    assert torch.equal(cand, actions[src])                  # zero noise: the rows' own actions
+    found, index = first_feasible(torch.tensor([[False, True, True], [False, False, False]]))
+    assert found.tolist() == [True, False]
+    assert int(index[0]) == 1
+
+
+def test_a_refused_mean_is_replaced_by_a_feasible_draw_and_the_env_accepts_it():
+    env = _env(_only_forward_bases)
+    policy = Constant(_backwards_action(env))
+    obs = env.get_observations()
+    start = env.phase.clone()
+    refused_plain = env.transition(env.phase, _decoded(env, policy(obs)))
+    assert bool((refused_plain == INFEASIBLE).all())          # the policy alone would end every episode
+    checked = CheckedPlanner(policy, candidates=32, noise=1.0, seed=0).bind(env)
+    actions = checked(obs)
+    _, _, dones, _ = env.step(actions)
+    accepted = env.last_info["status"] == FEASIBLE
+    assert int(accepted.sum()) == checked.rescued > 0
+    assert bool((dones.bool() == ~accepted).all())
+    kept = accepted & ~dones.bool()
+    assert bool(_only_forward_bases(start.select(kept.nonzero().squeeze(1)),
+                                    env.phase.select(kept.nonzero().squeeze(1))).all())  # the draw the env took
+
+
+def test_no_feasible_draw_leaves_the_mean_and_a_feasible_mean_costs_one_check():
+    env = _env(lambda prev, nxt: torch.zeros(prev.num, dtype=torch.bool))
+    policy = Constant(_backwards_action(env))
+    checked = CheckedPlanner(policy, candidates=4, noise=0.5).bind(env)
+    obs = env.get_observations()
+    assert torch.equal(checked(obs), policy(obs))
+    assert checked.lp_cases == env.num_envs * (1 + 4) and checked.rescued == 0
+
+    env = _env(lambda prev, nxt: torch.ones(prev.num, dtype=torch.bool))
+    checked = CheckedPlanner(policy, candidates=4, noise=0.5).bind(env)
+    assert torch.equal(checked(env.get_observations()), policy(obs))
+    assert checked.lp_cases == env.num_envs
+
+
+def test_the_same_seed_gives_the_same_retries():
+    picks = []
+    for _ in range(2):
+        env = _env(_only_forward_bases)
+        checked = CheckedPlanner(Constant(_backwards_action(env)), candidates=8, noise=1.0, seed=5).bind(env)
+        picks.append(checked(env.get_observations()))
+    assert torch.equal(picks[0], picks[1])
+    env = _env(_only_forward_bases)
+    other = CheckedPlanner(Constant(_backwards_action(env)), candidates=8, noise=1.0, seed=6).bind(env)
+    assert not torch.equal(picks[0], other(env.get_observations()))
+
+
+def test_an_unbound_checked_planner_says_so():
+    env = _env(_only_forward_bases)
+    with pytest.raises(RuntimeError, match="bind"):
+        CheckedPlanner(Constant(_backwards_action(env)))(env.get_observations())
+
+
+def _decoded(env, actions):
+    from deepgait_warp.planner.actions import decode_actions
+
+    return decode_actions(actions, env.phase, env.view.height_at, env.cfg.action)[0]
+
+
+def test_section_table_has_the_retry_row_and_the_cli_refuses_retries_without_sections(capsys):
+    code = main(["eval", "planner", "--terrain", "flat_world", "--section", "flat", "--episodes", "4",
+                 "--no-baselines", "--retries", "4", "--json"])
+    assert code == 0
+    result = json.loads(capsys.readouterr().out)
+    names = [r["policy"] for r in result["rows"]]
+    assert names == ["policy", CHECKED_NAME]
+    assert result["retries"] == 4 and result["retry_noise"] == pytest.approx(0.3)
+    # where the mean is never refused the retries never act: every plain success is one with retries
+    assert result["rows"][1]["esr"] >= result["rows"][0]["esr"]
+    assert main(["eval", "planner", "--terrain", "flat_world", "--retries", "4"]) == 2
+    assert main(["eval", "planner", "--terrain", "flat_world", "--section", "flat", "--retry-noise", "5"]) == 2
+    err = capsys.readouterr().err
+    assert "--retries: only with --section" in err and "expected a number 0.0 to 2.0" in err
