@@ -126,15 +126,46 @@ def _decoded(env, actions):
 
 def test_section_table_has_the_retry_row_and_the_cli_refuses_retries_without_sections(capsys):
     code = main(["eval", "planner", "--terrain", "flat_world", "--section", "flat", "--episodes", "4",
-                 "--no-baselines", "--retries", "4", "--json"])
+                 "--no-baselines", "--retries", "4", "--lookahead", "2", "--json"])
     assert code == 0
     result = json.loads(capsys.readouterr().out)
     names = [r["policy"] for r in result["rows"]]
     assert names == ["policy", CHECKED_NAME]
-    assert result["retries"] == 4 and result["retry_noise"] == pytest.approx(0.3)
+    assert result["retries"] == 4 and result["retry_noise"] == pytest.approx(0.3) and result["lookahead"] == 2
     # where the mean is never refused the retries never act: every plain success is one with retries
     assert result["rows"][1]["esr"] >= result["rows"][0]["esr"]
     assert main(["eval", "planner", "--terrain", "flat_world", "--retries", "4"]) == 2
     assert main(["eval", "planner", "--terrain", "flat_world", "--section", "flat", "--retry-noise", "5"]) == 2
+    assert main(["eval", "planner", "--terrain", "flat_world", "--section", "flat", "--lookahead", "2"]) == 2
     err = capsys.readouterr().err
     assert "--retries: only with --section" in err and "expected a number 0.0 to 2.0" in err
+    assert "--lookahead: only with --retries" in err
+
+
+def test_the_lookahead_avoids_a_feasible_dead_end_the_plain_retries_walk_into():
+    env = _env(lambda prev, nxt: torch.ones(prev.num, dtype=torch.bool))
+    names = action_names(env.cfg.action)
+    low, high = torch.zeros(len(names)), torch.zeros(len(names))
+    low[0] = high[0] = 1.0                                    # keep all four feet
+    low[names.index("base_height")], high[names.index("base_height")] = -1.0, 1.0
+    n = env.num_envs
+    z_low = _decoded(env, low.expand(n, -1)).position[:, 2]
+    z_high = _decoded(env, high.expand(n, -1)).position[:, 2]
+    threshold = 0.5 * (float(z_low.max()) + float(z_high.min()))
+    assert float(z_low.max()) < threshold < float(z_high.min())
+    assert bool((env.phase.position[:, 2] > threshold).all())
+
+    def from_high_bases(prev, nxt):       # a lowered base is reached, but nothing goes on from it
+        return prev.position[:, 2] > threshold
+
+    outcomes = {}
+    for lookahead in (None, 0):
+        env = _env(from_high_bases)
+        checked = CheckedPlanner(Constant(low), candidates=32, noise=1.0, seed=1, lookahead=lookahead).bind(env)
+        obs = env.get_observations()
+        obs, _, dones, _ = env.step(checked(obs))
+        assert not bool(dones.any())                           # every first proposal is feasible
+        _, _, dones, _ = env.step(checked(obs))
+        outcomes[lookahead] = dones.bool()
+    assert bool(outcomes[None].all())                          # the mean lowered the base: a dead end
+    assert not bool(outcomes[0].any())                         # the lookahead took a draw that goes on

@@ -10,6 +10,10 @@ Every candidate comes from the policy's own action, so the choice stays the poli
 only filters. The deployment's retries (``deployment/hierarchy.py``) draw their candidates with
 the same ``draw_candidates``, so planner-only and physics ESR retry alike.
 
+With a ``lookahead`` a feasible candidate must also leave the policy a next phase (the policy
+asked again from the candidate's phase; its mean or one of ``lookahead`` draws feasible): a lift
+the LP accepts can still be a dead end, no landing near the policy's feasible after it.
+
 It reads the bound env's current phases, terrain and transition check (``bind``: a ``PlannerEnv``
 or a ``planner.search.PlanningContext``), as the LP-search crawl does.
 """
@@ -42,19 +46,28 @@ def first_feasible(ok: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 class CheckedPlanner:
-    """``policy`` with LP-checked retries (module doc); a callable obs -> actions with ``bind``."""
+    """``policy`` with LP-checked retries (module doc); a callable obs -> actions with ``bind``.
 
-    def __init__(self, policy, candidates: int = 16, noise: float = 0.3, seed: int = 0):
+    ``lookahead`` (None: off) makes a candidate count only where it also leaves the policy a next
+    phase: the policy's mean action from the candidate's phase, or one of ``lookahead`` draws
+    around it, must be feasible too (checked in a second LP call), unless the candidate reaches
+    the goal. Where no candidate leaves one, the first feasible candidate is taken."""
+
+    def __init__(self, policy, candidates: int = 16, noise: float = 0.3, seed: int = 0,
+                 lookahead: int | None = None):
         if candidates < 1:
             raise ValueError(f"candidates must be >= 1, got {candidates}")
+        if lookahead is not None and lookahead < 0:
+            raise ValueError(f"lookahead must be None or >= 0, got {lookahead}")
         self.policy = policy
         self.meta = getattr(policy, "meta", None)
         self.candidates = int(candidates)
         self.noise = float(noise)
+        self.lookahead = lookahead
         self.generator = torch.Generator().manual_seed(int(seed))
         self.env = None
-        self.lp_cases = 0          # LP checks asked for (the mean's included)
-        self.rescued = 0           # proposals replaced by a feasible candidate
+        self.lp_cases = 0          # LP checks asked for (the mean's and the lookahead's included)
+        self.rescued = 0           # proposals replaced by another candidate
 
     def bind(self, env) -> "CheckedPlanner":
         self.env = env
@@ -66,18 +79,49 @@ class CheckedPlanner:
             raise RuntimeError("CheckedPlanner.bind(env) must be called before planning")
         env = self.env
         actions = self.policy(obs).to(env.phase.position.device).float()
-        start = env.phase
-        proposal, _ = decode_actions(actions, start, env.view.height_at, env.cfg.action)
-        refused = (env.transition(start, proposal) != FEASIBLE).nonzero().squeeze(1)
-        self.lp_cases += start.num
-        if refused.numel() == 0:
+        rows = torch.arange(env.phase.num, device=actions.device)
+        feasible, good = self._judge(rows, actions)
+        bad = (~good).nonzero().squeeze(1)
+        if bad.numel() == 0:
             return actions
-        src, candidate = draw_candidates(actions, refused, self.candidates, self.noise, self.generator)
-        tried, _ = decode_actions(candidate, start.select(src), env.view.height_at, env.cfg.action)
-        ok = (env.transition(start.select(src), tried) == FEASIBLE).view(-1, self.candidates)
-        self.lp_cases += src.numel()
-        found, index = first_feasible(ok)
+        src, candidate = draw_candidates(actions, bad, self.candidates, self.noise, self.generator)
+        c_feasible, c_good = (m.view(-1, self.candidates) for m in self._judge(src, candidate))
+        found_good, good_index = first_feasible(c_good)
+        found_any, any_index = first_feasible(c_feasible)
+        # a row whose mean is feasible (no next phase open) keeps it unless a draw opens one
+        fallback = found_any & ~feasible[bad]
         out = actions.clone()
-        out[refused[found]] = candidate[index[found]]
-        self.rescued += int(found.sum())
+        out[bad[found_good]] = candidate[good_index[found_good]]
+        take = fallback & ~found_good
+        out[bad[take]] = candidate[any_index[take]]
+        self.rescued += int((found_good | take).sum())
         return out
+
+    def _judge(self, rows: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(feasible, good) (M,) for ``actions`` (M,A) from the bound env's phases ``rows`` (M,):
+        good = feasible and, with the lookahead, leaving the policy a feasible next phase."""
+        env = self.env
+        start = env.phase.select(rows)
+        proposal, _ = decode_actions(actions, start, env.view.height_at, env.cfg.action)
+        feasible = env.transition(start, proposal) == FEASIBLE
+        self.lp_cases += start.num
+        if self.lookahead is None or not bool(feasible.any()):
+            return feasible, feasible
+        goal = env.goal[rows]
+        arrived = (goal[:, :2] - proposal.position[:, :2]).norm(dim=1) <= env.cfg.episode.success_radius_m
+        ahead = (feasible & ~arrived).nonzero().squeeze(1)
+        good = feasible.clone()
+        if ahead.numel() > 0:
+            nxt = proposal.select(ahead)
+            nxt_obs = env.observe(nxt, goal[ahead], env.episode_length_buf[rows[ahead]] + 1)
+            nxt_actions = self.policy(nxt_obs).to(actions).float()
+            k = 1 + self.lookahead
+            src, tried = draw_candidates(nxt_actions, torch.arange(ahead.numel(), device=actions.device),
+                                         k, self.noise, self.generator)
+            tried.view(-1, k, tried.shape[1])[:, 0] = nxt_actions       # the mean first
+            nxt_start = nxt.select(src)
+            nxt_proposal, _ = decode_actions(tried, nxt_start, env.view.height_at, env.cfg.action)
+            open_next = (env.transition(nxt_start, nxt_proposal) == FEASIBLE).view(-1, k).any(1)
+            self.lp_cases += nxt_start.num
+            good[ahead] = open_next
+        return feasible, good

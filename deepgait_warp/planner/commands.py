@@ -106,6 +106,9 @@ def register_eval(subparsers) -> None:
     p.add_argument("--retry-noise", type=float_in_range(0.0, 2.0), default=0.3,
                    help="with --retries: standard deviation of the retries' draws in the normalised action space "
                         "(default 0.3, the deployment's)")
+    p.add_argument("--lookahead", type=int_in_range(0, 64), default=None,
+                   help="with --retries: a candidate counts only where the policy's next phase from it (its mean "
+                        "or one of this many draws) is feasible too; default: no lookahead")
     p.add_argument("--feasibility", choices=("lp", "static"), default="lp",
                    help="transition check to evaluate under (default: the LP)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -188,6 +191,8 @@ def cmd_eval(args) -> int:
         raise UserInputError("--search-baseline: not with --no-baselines; expected one of the two")
     if args.retries > 0 and args.section is None and args.sections is None and not args.course:
         raise UserInputError("--retries: only with --section, --sections or --course")
+    if args.lookahead is not None and args.retries == 0:
+        raise UserInputError("--lookahead: only with --retries K (K >= 1)")
     if args.course:
         return _cmd_eval_course(args)
     section = args.section or args.sections
@@ -216,7 +221,8 @@ def _cmd_eval_sections(args, section: str) -> int:
         result = evaluate_sections(policy, policy.meta, args.terrain, section, args.episodes, seed,
                                    feasibility=args.feasibility, baselines=not args.no_baselines,
                                    search=args.search_baseline, retries=args.retries,
-                                   retry_noise=args.retry_noise, **_terrain_overrides(args))
+                                   retry_noise=args.retry_noise, lookahead=args.lookahead,
+                                   **_terrain_overrides(args))
     result["policy_path"] = str(path)
     print(json.dumps(result, indent=2) if args.json else format_section_table(result, path))
     return 0
@@ -239,9 +245,9 @@ def _cmd_eval_course(args) -> int:
         if args.retries > 0:  # the same courses, the policy's refused proposals retried
             from deepgait_warp.planner.checked import CheckedPlanner
 
-            checked = CheckedPlanner(policy, args.retries, args.retry_noise, args.seed)
-            result["with_retries"] = run_courses(checked, cfg, spacing) | {"retries": args.retries,
-                                                                          "retry_noise": args.retry_noise}
+            checked = CheckedPlanner(policy, args.retries, args.retry_noise, args.seed, args.lookahead)
+            result["with_retries"] = run_courses(checked, cfg, spacing) | {
+                "retries": args.retries, "retry_noise": args.retry_noise, "lookahead": args.lookahead}
         if not args.no_baselines:  # the same courses (same seed, starts and waypoints)
             from deepgait_warp.planner.baselines import baseline_env_config, baseline_policies
 

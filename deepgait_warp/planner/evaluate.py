@@ -140,7 +140,8 @@ def training_seed(meta: dict | None) -> int | None:
 
 def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choice: str, episodes: int,
                       seed: int, feasibility: str = "lp", baselines: bool = True, search: bool = False,
-                      retries: int = 0, retry_noise: float = 0.3, **overrides) -> dict:
+                      retries: int = 0, retry_noise: float = 0.3, lookahead: int | None = None,
+                      **overrides) -> dict:
     """ESR of ``policy`` (and the baselines, on the same episodes) per section of the terrain.
 
     Every (section, policy) row runs ``episodes`` episodes in a fresh env with the same seed, so all
@@ -149,7 +150,8 @@ def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choi
     fields such as ``terrain_seed`` or ``terrain_file`` (held-out layouts and terrain variants).
     ``search``: the LP-search crawl (``planner/search.py``) too, a row after the baselines.
     ``retries`` > 0: also the policy with that many LP-checked retries per refused proposal
-    (``planner/checked.py``, Gaussian of ``retry_noise``), a row after the policy's."""
+    (``planner/checked.py``, Gaussian of ``retry_noise``; ``lookahead``: its one-phase lookahead),
+    a row after the policy's."""
     from deepgait_warp.planner.baselines import baseline_env_config, baseline_policies
     from deepgait_warp.planner.env import PlannerEnv
     from deepgait_warp.planner.sections import phase_budget, select_sections
@@ -170,7 +172,7 @@ def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choi
         if retries > 0:
             from deepgait_warp.planner.checked import CHECKED_NAME, CheckedPlanner
 
-            policies[CHECKED_NAME] = (CheckedPlanner(policy, retries, retry_noise, seed), cfg)
+            policies[CHECKED_NAME] = (CheckedPlanner(policy, retries, retry_noise, seed, lookahead), cfg)
         if baselines:
             baseline_cfg = baseline_env_config(cfg)
             policies |= {name: (pol, baseline_cfg) for name, pol in
@@ -188,6 +190,7 @@ def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choi
                 rows[-1]["lp_checks_per_phase"] = pol.lp_cases / max(env.steps * episodes, 1)
     return {"terrain": terrain_name, "terrain_seed": base_cfg.terrain_seed, "terrain_file": base_cfg.terrain_file,
             "seed": seed, "retries": retries, "retry_noise": retry_noise if retries > 0 else None,
+            "lookahead": lookahead if retries > 0 else None,
             "training_seed": training_seed(meta), "feasibility": feasibility, "rows": rows}
 
 
