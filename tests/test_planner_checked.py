@@ -169,3 +169,14 @@ def test_the_lookahead_avoids_a_feasible_dead_end_the_plain_retries_walk_into():
         outcomes[lookahead] = dones.bool()
     assert bool(outcomes[None].all())                          # the mean lowered the base: a dead end
     assert not bool(outcomes[0].any())                         # the lookahead took a draw that goes on
+
+
+def test_plot_plan_draws_the_policy_with_its_retries(tmp_path, capsys):
+    out = tmp_path / "plan.png"
+    assert main(["plot", "plan", "--terrain", "flat_world", "--out", str(out), "--retries", "4",
+                 "--lookahead", "1"]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["plot", "plan", "--terrain", "flat_world", "--out", str(tmp_path / "b.png"), "--retries", "4",
+                 "--baseline", "zero actions"]) == 2
+    assert "not with --baseline" in capsys.readouterr().err
+    assert not (tmp_path / "b.png").exists()

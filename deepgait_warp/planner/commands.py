@@ -71,6 +71,31 @@ def register_train(subparsers) -> None:
     p.set_defaults(func=cmd_train)
 
 
+def _add_retry_arguments(p, what: str) -> None:
+    """--retries / --retry-noise / --lookahead: the policy with LP-checked retries (planner/checked.py)."""
+    p.add_argument("--retries", type=int_in_range(0, 256), default=0,
+                   help=f"{what} with this many LP-checked retries per refused proposal (actions drawn around "
+                        "its own, the first feasible taken; planner/checked.py, as the deployment retries); "
+                        "default 0: none")
+    p.add_argument("--retry-noise", type=float_in_range(0.0, 2.0), default=0.3,
+                   help="with --retries: standard deviation of the retries' draws in the normalised action space "
+                        "(default 0.3, the deployment's)")
+    p.add_argument("--lookahead", type=int_in_range(0, 64), default=None,
+                   help="with --retries: a candidate counts only where the policy's next phase from it (its mean "
+                        "or one of this many draws) is feasible too; default: no lookahead")
+
+
+def _checked_policy(args, policy):
+    """``policy`` wrapped in its LP-checked retries where --retries asks for them (else itself)."""
+    if args.lookahead is not None and args.retries == 0:
+        raise UserInputError("--lookahead: only with --retries K (K >= 1)")
+    if args.retries == 0:
+        return policy
+    from deepgait_warp.planner.checked import CheckedPlanner
+
+    return CheckedPlanner(policy, args.retries, args.retry_noise, args.seed, args.lookahead)
+
+
 def register_eval(subparsers) -> None:
     from deepgait_warp.planner.evaluate import SECTION_EVAL_SEED
 
@@ -99,16 +124,7 @@ def register_eval(subparsers) -> None:
     p.add_argument("--search-baseline", action="store_true",
                    help="with --section/--sections: the LP-search crawl too (planner/search.py; 120-320 LP "
                         "checks per environment and phase, 100-300 times the heightmap crawl's time)")
-    p.add_argument("--retries", type=int_in_range(0, 256), default=0,
-                   help="with --section/--sections/--course: also the policy with this many LP-checked retries "
-                        "per refused proposal (actions drawn around its own, the first feasible taken; "
-                        "planner/checked.py, as the deployment retries); default 0: none")
-    p.add_argument("--retry-noise", type=float_in_range(0.0, 2.0), default=0.3,
-                   help="with --retries: standard deviation of the retries' draws in the normalised action space "
-                        "(default 0.3, the deployment's)")
-    p.add_argument("--lookahead", type=int_in_range(0, 64), default=None,
-                   help="with --retries: a candidate counts only where the policy's next phase from it (its mean "
-                        "or one of this many draws) is feasible too; default: no lookahead")
+    _add_retry_arguments(p, "with --section/--sections/--course: also the policy")
     p.add_argument("--feasibility", choices=("lp", "static"), default="lp",
                    help="transition check to evaluate under (default: the LP)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -125,6 +141,7 @@ def register_plot(subparsers) -> None:
     p.add_argument("--baseline", default=None,
                    help="draw a baseline of the section table instead of the policy ('heightmap crawl', "
                         "'scripted crawl', 'zero actions', 'LP-search crawl'), in its own decoding")
+    _add_retry_arguments(p, "draw the policy")
     p.set_defaults(func=cmd_plot)
 
 
@@ -243,10 +260,7 @@ def _cmd_eval_course(args) -> int:
         cfg = dataclasses.replace(cfg, episode=dataclasses.replace(cfg.episode, start_region="start", goal_region=""))
         result = run_courses(policy, cfg, spacing)
         if args.retries > 0:  # the same courses, the policy's refused proposals retried
-            from deepgait_warp.planner.checked import CheckedPlanner
-
-            checked = CheckedPlanner(policy, args.retries, args.retry_noise, args.seed, args.lookahead)
-            result["with_retries"] = run_courses(checked, cfg, spacing) | {
+            result["with_retries"] = run_courses(_checked_policy(args, policy), cfg, spacing) | {
                 "retries": args.retries, "retry_noise": args.retry_noise, "lookahead": args.lookahead}
         if not args.no_baselines:  # the same courses (same seed, starts and waypoints)
             from deepgait_warp.planner.baselines import baseline_env_config, baseline_policies
@@ -285,6 +299,12 @@ def cmd_plot(args) -> int:
         args.seed = 0 if args.seed is None else args.seed
         path, policy, cfg = _policy_and_config(args, 1)
     name = path.name
+    if args.retries > 0 and args.baseline is not None:
+        raise UserInputError("--retries: the policy's retries; not with --baseline")
+    policy = _checked_policy(args, policy)
+    if args.retries > 0:
+        name = f"{name} with {args.retries} LP-checked retries" + (
+            f", lookahead {args.lookahead}" if args.lookahead is not None else "")
     if args.baseline is not None:
         from deepgait_warp.planner.baselines import baseline_env_config, baseline_policies
 
