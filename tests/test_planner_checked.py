@@ -180,3 +180,13 @@ def test_plot_plan_draws_the_policy_with_its_retries(tmp_path, capsys):
                  "--baseline", "zero actions"]) == 2
     assert "not with --baseline" in capsys.readouterr().err
     assert not (tmp_path / "b.png").exists()
+
+
+@pytest.mark.parametrize("lookahead, depth", [(0, 1), (2, 1), (2, 2), (1, 3)])
+def test_a_passing_mean_costs_one_check_and_its_lookahead_tree(lookahead, depth):
+    env = _env(lambda prev, nxt: torch.ones(prev.num, dtype=torch.bool))
+    policy = Constant(_backwards_action(env))
+    checked = CheckedPlanner(policy, candidates=4, noise=0.5, lookahead=lookahead, depth=depth).bind(env)
+    assert torch.equal(checked(env.get_observations()), policy(env.get_observations()))
+    per_env = sum((1 + lookahead) ** d for d in range(depth + 1))   # the mean, then each level's draws
+    assert checked.lp_cases == env.num_envs * per_env and checked.rescued == 0

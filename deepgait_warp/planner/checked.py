@@ -51,10 +51,12 @@ class CheckedPlanner:
     ``lookahead`` (None: off) makes a candidate count only where it also leaves the policy a next
     phase: the policy's mean action from the candidate's phase, or one of ``lookahead`` draws
     around it, must be feasible too (checked in a second LP call), unless the candidate reaches
-    the goal. Where no candidate leaves one, the first feasible candidate is taken."""
+    the goal; with ``depth`` d > 1 that next phase must in turn leave one, d phases deep
+    ((1 + lookahead)^d checks per candidate at most). Where no candidate leaves one, the first
+    feasible candidate is taken."""
 
     def __init__(self, policy, candidates: int = 16, noise: float = 0.3, seed: int = 0,
-                 lookahead: int | None = None):
+                 lookahead: int | None = None, depth: int = 1):
         if candidates < 1:
             raise ValueError(f"candidates must be >= 1, got {candidates}")
         if lookahead is not None and lookahead < 0:
@@ -64,6 +66,9 @@ class CheckedPlanner:
         self.candidates = int(candidates)
         self.noise = float(noise)
         self.lookahead = lookahead
+        if depth < 1:
+            raise ValueError(f"depth must be >= 1, got {depth}")
+        self.depth = int(depth)
         self.generator = torch.Generator().manual_seed(int(seed))
         self.env = None
         self.lp_cases = 0          # LP checks asked for (the mean's and the lookahead's included)
@@ -99,29 +104,30 @@ class CheckedPlanner:
 
     def _judge(self, rows: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(feasible, good) (M,) for ``actions`` (M,A) from the bound env's phases ``rows`` (M,):
-        good = feasible and, with the lookahead, leaving the policy a feasible next phase."""
+        good = feasible and, with the lookahead, leaving the policy a feasible next phase
+        (``depth`` phases deep)."""
         env = self.env
-        start = env.phase.select(rows)
+        return self._judge_from(env.phase.select(rows), env.goal[rows], env.episode_length_buf[rows], actions,
+                                0 if self.lookahead is None else self.depth)
+
+    def _judge_from(self, start, goal: torch.Tensor, phase_index: torch.Tensor, actions: torch.Tensor,
+                    depth: int) -> tuple[torch.Tensor, torch.Tensor]:
+        env = self.env
         proposal, _ = decode_actions(actions, start, env.view.height_at, env.cfg.action)
         feasible = env.transition(start, proposal) == FEASIBLE
         self.lp_cases += start.num
-        if self.lookahead is None or not bool(feasible.any()):
+        if depth == 0 or not bool(feasible.any()):
             return feasible, feasible
-        goal = env.goal[rows]
         arrived = (goal[:, :2] - proposal.position[:, :2]).norm(dim=1) <= env.cfg.episode.success_radius_m
         ahead = (feasible & ~arrived).nonzero().squeeze(1)
         good = feasible.clone()
         if ahead.numel() > 0:
-            nxt = proposal.select(ahead)
-            nxt_obs = env.observe(nxt, goal[ahead], env.episode_length_buf[rows[ahead]] + 1)
-            nxt_actions = self.policy(nxt_obs).to(actions).float()
+            nxt, nxt_goal, nxt_index = proposal.select(ahead), goal[ahead], phase_index[ahead] + 1
+            nxt_actions = self.policy(env.observe(nxt, nxt_goal, nxt_index)).to(actions).float()
             k = 1 + self.lookahead
             src, tried = draw_candidates(nxt_actions, torch.arange(ahead.numel(), device=actions.device),
                                          k, self.noise, self.generator)
             tried.view(-1, k, tried.shape[1])[:, 0] = nxt_actions       # the mean first
-            nxt_start = nxt.select(src)
-            nxt_proposal, _ = decode_actions(tried, nxt_start, env.view.height_at, env.cfg.action)
-            open_next = (env.transition(nxt_start, nxt_proposal) == FEASIBLE).view(-1, k).any(1)
-            self.lp_cases += nxt_start.num
-            good[ahead] = open_next
+            _, open_next = self._judge_from(nxt.select(src), nxt_goal[src], nxt_index[src], tried, depth - 1)
+            good[ahead] = open_next.view(-1, k).any(1)
         return feasible, good

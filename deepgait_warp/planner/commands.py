@@ -83,17 +83,21 @@ def _add_retry_arguments(p, what: str) -> None:
     p.add_argument("--lookahead", type=int_in_range(0, 64), default=None,
                    help="with --retries: a candidate counts only where the policy's next phase from it (its mean "
                         "or one of this many draws) is feasible too; default: no lookahead")
+    p.add_argument("--lookahead-depth", type=int_in_range(1, 3), default=1,
+                   help="with --lookahead: phases looked ahead (default 1; (1 + L)^depth checks per candidate)")
 
 
 def _checked_policy(args, policy):
     """``policy`` wrapped in its LP-checked retries where --retries asks for them (else itself)."""
     if args.lookahead is not None and args.retries == 0:
         raise UserInputError("--lookahead: only with --retries K (K >= 1)")
+    if args.lookahead_depth != 1 and args.lookahead is None:
+        raise UserInputError("--lookahead-depth: only with --lookahead L")
     if args.retries == 0:
         return policy
     from deepgait_warp.planner.checked import CheckedPlanner
 
-    return CheckedPlanner(policy, args.retries, args.retry_noise, args.seed, args.lookahead)
+    return CheckedPlanner(policy, args.retries, args.retry_noise, args.seed, args.lookahead, args.lookahead_depth)
 
 
 def register_eval(subparsers) -> None:
@@ -210,6 +214,8 @@ def cmd_eval(args) -> int:
         raise UserInputError("--retries: only with --section, --sections or --course")
     if args.lookahead is not None and args.retries == 0:
         raise UserInputError("--lookahead: only with --retries K (K >= 1)")
+    if args.lookahead_depth != 1 and args.lookahead is None:
+        raise UserInputError("--lookahead-depth: only with --lookahead L")
     if args.course:
         return _cmd_eval_course(args)
     section = args.section or args.sections
@@ -239,6 +245,7 @@ def _cmd_eval_sections(args, section: str) -> int:
                                    feasibility=args.feasibility, baselines=not args.no_baselines,
                                    search=args.search_baseline, retries=args.retries,
                                    retry_noise=args.retry_noise, lookahead=args.lookahead,
+                                   lookahead_depth=args.lookahead_depth,
                                    **_terrain_overrides(args))
     result["policy_path"] = str(path)
     print(json.dumps(result, indent=2) if args.json else format_section_table(result, path))
@@ -261,7 +268,8 @@ def _cmd_eval_course(args) -> int:
         result = run_courses(policy, cfg, spacing)
         if args.retries > 0:  # the same courses, the policy's refused proposals retried
             result["with_retries"] = run_courses(_checked_policy(args, policy), cfg, spacing) | {
-                "retries": args.retries, "retry_noise": args.retry_noise, "lookahead": args.lookahead}
+                "retries": args.retries, "retry_noise": args.retry_noise, "lookahead": args.lookahead,
+                "lookahead_depth": args.lookahead_depth}
         if not args.no_baselines:  # the same courses (same seed, starts and waypoints)
             from deepgait_warp.planner.baselines import baseline_env_config, baseline_policies
 

@@ -141,7 +141,7 @@ def training_seed(meta: dict | None) -> int | None:
 def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choice: str, episodes: int,
                       seed: int, feasibility: str = "lp", baselines: bool = True, search: bool = False,
                       retries: int = 0, retry_noise: float = 0.3, lookahead: int | None = None,
-                      **overrides) -> dict:
+                      lookahead_depth: int = 1, **overrides) -> dict:
     """ESR of ``policy`` (and the baselines, on the same episodes) per section of the terrain.
 
     Every (section, policy) row runs ``episodes`` episodes in a fresh env with the same seed, so all
@@ -172,7 +172,8 @@ def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choi
         if retries > 0:
             from deepgait_warp.planner.checked import CHECKED_NAME, CheckedPlanner
 
-            policies[CHECKED_NAME] = (CheckedPlanner(policy, retries, retry_noise, seed, lookahead), cfg)
+            policies[CHECKED_NAME] = (CheckedPlanner(policy, retries, retry_noise, seed, lookahead,
+                                                                lookahead_depth), cfg)
         if baselines:
             baseline_cfg = baseline_env_config(cfg)
             policies |= {name: (pol, baseline_cfg) for name, pol in
@@ -191,6 +192,7 @@ def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choi
     return {"terrain": terrain_name, "terrain_seed": base_cfg.terrain_seed, "terrain_file": base_cfg.terrain_file,
             "seed": seed, "retries": retries, "retry_noise": retry_noise if retries > 0 else None,
             "lookahead": lookahead if retries > 0 else None,
+            "lookahead_depth": lookahead_depth if retries > 0 and lookahead is not None else None,
             "training_seed": training_seed(meta), "feasibility": feasibility, "rows": rows}
 
 
