@@ -312,7 +312,7 @@ def cmd_plot(args) -> int:
     policy = _checked_policy(args, policy)
     if args.retries > 0:
         name = f"{name} with {args.retries} LP-checked retries" + (
-            f", lookahead {args.lookahead}" if args.lookahead is not None else "")
+            f", lookahead {args.lookahead} x {args.lookahead_depth}" if args.lookahead is not None else "")
     if args.baseline is not None:
         from deepgait_warp.planner.baselines import baseline_env_config, baseline_policies
 
