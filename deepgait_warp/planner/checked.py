@@ -11,8 +11,9 @@ only filters. The deployment's retries (``deployment/hierarchy.py``) draw their 
 the same ``draw_candidates``, so planner-only and physics ESR retry alike.
 
 With a ``lookahead`` a feasible candidate must also leave the policy a next phase (the policy
-asked again from the candidate's phase; its mean or one of ``lookahead`` draws feasible): a lift
-the LP accepts can still be a dead end, no landing near the policy's feasible after it.
+asked again from the candidate's phase; its mean or one of ``lookahead`` draws feasible), ``depth``
+phases deep: a lift the LP accepts can still be a dead end, no landing near the policy's feasible
+after it.
 
 It reads the bound env's current phases, terrain and transition check (``bind``: a ``PlannerEnv``
 or a ``planner.search.PlanningContext``), as the LP-search crawl does.
@@ -61,13 +62,13 @@ class CheckedPlanner:
             raise ValueError(f"candidates must be >= 1, got {candidates}")
         if lookahead is not None and lookahead < 0:
             raise ValueError(f"lookahead must be None or >= 0, got {lookahead}")
+        if depth < 1:
+            raise ValueError(f"depth must be >= 1, got {depth}")
         self.policy = policy
         self.meta = getattr(policy, "meta", None)
         self.candidates = int(candidates)
         self.noise = float(noise)
         self.lookahead = lookahead
-        if depth < 1:
-            raise ValueError(f"depth must be >= 1, got {depth}")
         self.depth = int(depth)
         self.generator = torch.Generator().manual_seed(int(seed))
         self.env = None

@@ -87,12 +87,17 @@ def _add_retry_arguments(p, what: str) -> None:
                    help="with --lookahead: phases looked ahead (default 1; (1 + L)^depth checks per candidate)")
 
 
-def _checked_policy(args, policy):
-    """``policy`` wrapped in its LP-checked retries where --retries asks for them (else itself)."""
+def _check_retry_arguments(args) -> None:
+    """--lookahead needs --retries, --lookahead-depth needs --lookahead (one line each)."""
     if args.lookahead is not None and args.retries == 0:
         raise UserInputError("--lookahead: only with --retries K (K >= 1)")
     if args.lookahead_depth != 1 and args.lookahead is None:
         raise UserInputError("--lookahead-depth: only with --lookahead L")
+
+
+def _checked_policy(args, policy):
+    """``policy`` wrapped in its LP-checked retries where --retries asks for them (else itself)."""
+    _check_retry_arguments(args)
     if args.retries == 0:
         return policy
     from deepgait_warp.planner.checked import CheckedPlanner
@@ -212,10 +217,7 @@ def cmd_eval(args) -> int:
         raise UserInputError("--search-baseline: not with --no-baselines; expected one of the two")
     if args.retries > 0 and args.section is None and args.sections is None and not args.course:
         raise UserInputError("--retries: only with --section, --sections or --course")
-    if args.lookahead is not None and args.retries == 0:
-        raise UserInputError("--lookahead: only with --retries K (K >= 1)")
-    if args.lookahead_depth != 1 and args.lookahead is None:
-        raise UserInputError("--lookahead-depth: only with --lookahead L")
+    _check_retry_arguments(args)
     if args.course:
         return _cmd_eval_course(args)
     section = args.section or args.sections

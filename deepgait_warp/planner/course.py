@@ -166,8 +166,10 @@ def format_course_report(result: dict, policy_path) -> str:
     checked = result.get("with_retries")
     if checked is not None:
         worst = max(checked["failures_by_section"].items(), key=lambda kv: kv[1])
-        lines.append(f"policy with {checked['retries']} LP-checked retries: completed {100 * checked['completed_rate']:5.1f} %, "
-                     f"waypoints reached {checked['mean_waypoints_reached']:.1f}, most failures at {worst[0]} ({worst[1]})")
+        ahead = "" if checked.get("lookahead") is None else f", lookahead {checked['lookahead']} x {checked['lookahead_depth']}"
+        lines.append(f"policy with {checked['retries']} LP-checked retries{ahead}: completed "
+                     f"{100 * checked['completed_rate']:5.1f} %, waypoints reached {checked['mean_waypoints_reached']:.1f}, "
+                     f"most failures at {worst[0]} ({worst[1]})")
     for name, base in result.get("baselines", {}).items():
         worst = max(base["failures_by_section"].items(), key=lambda kv: kv[1])
         lines.append(f"baseline {name:<16} completed {100 * base['completed_rate']:5.1f} %, waypoints reached "

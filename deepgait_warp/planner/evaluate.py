@@ -150,8 +150,8 @@ def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choi
     fields such as ``terrain_seed`` or ``terrain_file`` (held-out layouts and terrain variants).
     ``search``: the LP-search crawl (``planner/search.py``) too, a row after the baselines.
     ``retries`` > 0: also the policy with that many LP-checked retries per refused proposal
-    (``planner/checked.py``, Gaussian of ``retry_noise``; ``lookahead``: its one-phase lookahead),
-    a row after the policy's."""
+    (``planner/checked.py``, Gaussian of ``retry_noise``; ``lookahead``, ``lookahead_depth``: its
+    lookahead), a row after the policy's."""
     from deepgait_warp.planner.baselines import baseline_env_config, baseline_policies
     from deepgait_warp.planner.env import PlannerEnv
     from deepgait_warp.planner.sections import phase_budget, select_sections
@@ -172,8 +172,8 @@ def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choi
         if retries > 0:
             from deepgait_warp.planner.checked import CHECKED_NAME, CheckedPlanner
 
-            policies[CHECKED_NAME] = (CheckedPlanner(policy, retries, retry_noise, seed, lookahead,
-                                                                lookahead_depth), cfg)
+            checked = CheckedPlanner(policy, retries, retry_noise, seed, lookahead, lookahead_depth)
+            policies[CHECKED_NAME] = (checked, cfg)
         if baselines:
             baseline_cfg = baseline_env_config(cfg)
             policies |= {name: (pol, baseline_cfg) for name, pol in
@@ -210,4 +210,9 @@ def format_section_table(result: dict, policy_path: Path | str) -> str:
                      f"{100 * r['infeasible_rate']:>8.1f} {100 * r['solver_failed_rate']:>8.1f} "
                      f"{100 * r['time_out_rate']:>7.1f} {'-' if mp is None else f'{mp:.1f}':>6} {r['phase_budget']:>6}")
     lines.append("phases: mean phases of the successful episodes; budget: the section's phase limit")
+    if result.get("retries"):
+        ahead = ("" if result.get("lookahead") is None
+                 else f", lookahead {result['lookahead']} draws x {result['lookahead_depth']} phases")
+        lines.append(f"policy+retries: the policy with {result['retries']} LP-checked retries "
+                     f"(sigma {result['retry_noise']}{ahead}; planner/checked.py)")
     return "\n".join(lines)
