@@ -1,5 +1,6 @@
 """Whole courses (planner/course.py): waypoints, continuing episodes, where courses fail, the CLI."""
 
+import dataclasses
 import json
 
 import pytest
@@ -7,7 +8,7 @@ import torch
 
 from deepgait_warp.cli import main
 from deepgait_warp.planner.config import default_config
-from deepgait_warp.planner.course import GOAL_LANDING, course_waypoints, failure_section
+from deepgait_warp.planner.course import GOAL_LANDING, CourseSampler, course_waypoints, failure_section
 from deepgait_warp.planner.env import PlannerEnv
 from deepgait_warp.planner.sections import course_sections
 from deepgait_warp.planner.terrain_view import TerrainView
@@ -33,6 +34,20 @@ def test_waypoints_are_standing_poses_from_the_start_to_the_goal_region(temple_v
     assert ((wp[:, -1, 0] >= goal[0]) & (wp[:, -1, 0] <= goal[2])).all()
     # from the pool of standing poses, on the start's line across the course where poses stand there
     assert ((wp[:, :, 1] - starts[:, None, 1]).abs().median() < 0.2)
+
+
+def test_course_starts_face_along_the_course_within_the_attitude_bounds(temple_view):
+    cfg = default_config("temple_ascent", num_envs=64, seed=3, feasibility="static")
+    episode = dataclasses.replace(cfg.episode, start_region="start", goal_region="")
+    sampler = CourseSampler(temple_view, episode, cfg.action, seed=3, axis=0, spacing_m=1.5)
+    phase, _ = sampler.sample(64)
+    yaw_bound = episode.attitude_bounds_rad[2]
+    # the heading that training draws around the goal's direction, here the course's: +x
+    assert float(phase.yaw.abs().max()) <= yaw_bound + 1e-6
+    assert float(phase.yaw.abs().max()) > 0.5 * yaw_bound  # drawn over the bounds, not all straight
+    (start,) = temple_view.regions["start"]
+    x = phase.position[:, 0]
+    assert bool(((x >= min(start[0], start[2])) & (x <= max(start[0], start[2]))).all())
 
 
 def test_a_failure_is_named_by_the_next_section_not_yet_crossed(temple_view):
@@ -67,6 +82,8 @@ def test_courses_cli_reports_every_course_and_draws_where_they_end(tmp_path, cap
     failed = sum(result["failures_by_section"].values())
     assert failed + round(result["completed_rate"] * 4) == 4
     assert sum(result["endings"].values()) == failed
+    # starts face along the course: the shipped planner climbs the first stairs on most courses
+    assert result["failures_by_section"]["stairs_up"] <= 1
     assert out.is_file() and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # the baselines walk the same courses: same starts, same waypoints
     assert set(result["baselines"]) == {"zero actions", "scripted crawl", "heightmap crawl"}

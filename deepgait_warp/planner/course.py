@@ -2,6 +2,8 @@
 
 A course terrain (one with a ``course_axis`` in ``planner.config.TERRAIN_DEFAULTS``: Temple-Ascent)
 is walked along its axis from a standing start in its ``start`` region to its ``goal`` region.
+The start faces along the axis within the episodes' attitude bounds (``CourseSampler``: the
+heading training draws around the direction to its goal), not towards a random nearby goal.
 Each robot's waypoints are the standing poses (``Terrain.sample_standing_poses``) nearest to
 evenly spaced points (at most ``spacing_m`` apart) from its start along the axis, on the start's
 line across it, so every waypoint is a place the robot can stand; the last one lies at the middle of the goal region. ``spacing_m``
@@ -19,6 +21,7 @@ gaps"; beyond the last exit it is the goal landing (``GOAL_LANDING``).
 
 from __future__ import annotations
 
+import functools
 import time
 
 import numpy as np
@@ -26,6 +29,7 @@ import torch
 
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.planner.config import TERRAIN_DEFAULTS, PlannerEnvConfig
+from deepgait_warp.planner.episodes import EpisodeSampler
 from deepgait_warp.planner.state import PhaseBatch
 from deepgait_warp.transition_status import INFEASIBLE, SOLVER_FAILED
 
@@ -75,6 +79,24 @@ def course_waypoints(view, starts: torch.Tensor, axis: int, spacing_m: float, se
     return pool[nearest].reshape(starts.shape[0], count, 3)
 
 
+class CourseSampler(EpisodeSampler):
+    """Starts from the start-region pool whose heading goal lies ``spacing_m`` further along the
+    course axis, so the start faces along the course (within the episode's attitude bounds); the
+    course then replaces that goal by its first waypoint."""
+
+    def __init__(self, view, cfg, action_cfg, seed: int, device="cpu", stand_check=None, *, axis: int,
+                 spacing_m: float):
+        self.axis = axis
+        self.spacing_m = spacing_m
+        super().__init__(view, cfg, action_cfg, seed, device, stand_check)
+
+    def pick_starts_and_goals(self, n: int):
+        start = self.start_pool[torch.randint(len(self.start_pool), (n,), generator=self.gen)]
+        ahead = start.clone()
+        ahead[:, self.axis] += self.spacing_m
+        return start, ahead
+
+
 def failure_section(sections, along_m: float, axis: int) -> str:
     """The name of the next section not yet crossed at ``along_m`` on the course axis."""
     ahead = [(max(c.entry_m, c.exit_m), s.name) for s in sections for c in s.crossings
@@ -94,7 +116,7 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
         raise UserInputError(f"--spacing: {spacing_m} m is out of range; expected 0.2 to 5 m between waypoints")
     axis = course_axis(cfg.terrain)
     t0 = time.perf_counter()
-    env = PlannerEnv(cfg, view=view)
+    env = PlannerEnv(cfg, view=view, sampler_factory=functools.partial(CourseSampler, axis=axis, spacing_m=spacing_m))
     bind_policy(policy, env)
     sections = course_sections(env.view.terrain, "xy"[axis])
     n = env.num_envs

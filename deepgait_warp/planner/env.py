@@ -34,9 +34,12 @@ from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE, SOLVER_FAILED
 
 
 class PlannerEnv(VecEnv):
-    def __init__(self, cfg: PlannerEnvConfig, view=None, transition=None, section=None, seed: int | None = None):
+    def __init__(self, cfg: PlannerEnvConfig, view=None, transition=None, section=None, seed: int | None = None,
+                 sampler_factory=None):
         """``section`` (a ``planner.sections.Section``): draw every episode across it (evaluation).
-        ``seed``: replaces ``cfg.seed`` (the env registry builds every env as ``Env(cfg, seed=...)``)."""
+        ``seed``: replaces ``cfg.seed`` (the env registry builds every env as ``Env(cfg, seed=...)``).
+        ``sampler_factory``: builds the episode sampler instead, called as ``EpisodeSampler`` is
+        (view, episode config, action config, seed, device, stand_check=...); whole courses use it."""
         if seed is not None and seed != cfg.seed:
             cfg = dataclasses.replace(cfg, seed=int(seed))
         self.cfg = cfg
@@ -52,7 +55,9 @@ class PlannerEnv(VecEnv):
         self.transition = transition if transition is not None else real_check
         # Starts must be able to stand still under the real check, also when a test injects
         # its own transition rule.
-        if section is None:
+        if sampler_factory is not None:
+            self.sampler = sampler_factory(view, cfg.episode, cfg.action, cfg.seed, cfg.device, stand_check=real_check)
+        elif section is None:
             self.sampler = EpisodeSampler(view, cfg.episode, cfg.action, cfg.seed, cfg.device, stand_check=real_check)
         else:
             from deepgait_warp.planner.sections import SectionSampler
