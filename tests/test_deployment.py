@@ -10,6 +10,7 @@ import torch
 from deepgait_warp.cli import main
 from deepgait_warp.controller.phase_plan import PhasePlan
 from deepgait_warp.controller.touchdowns import TouchdownTracker
+from deepgait_warp.deployment.evaluate import format_table
 from deepgait_warp.deployment.outcomes import FELL, INFEASIBLE, REACHED, RUNNING
 from deepgait_warp.transition_status import INFEASIBLE as LP_INFEASIBLE
 
@@ -281,6 +282,57 @@ def test_a_deployed_search_crawl_plans_against_the_robots_measured_phases_and_th
     assert sum(calls) >= search.lp_cases
 
 
+def test_a_deployed_checked_planner_retries_against_the_robots_measured_phases():
+    """The learned planner with LP-checked retries (``--retries``) is bound, at every replan, to the
+    replanned robots' measured phases, and asks the deployment's own LP before it proposes."""
+    from deepgait_warp.controller.planned_base import PlannedBaseController
+    from deepgait_warp.deployment.hierarchy import Hierarchy
+    from deepgait_warp.learning.shipped import shipped_policy_path
+    from deepgait_warp.planner.checked import CheckedPlanner
+    from deepgait_warp.planner.evaluate import env_config_for
+    from deepgait_warp.planner.env import PlannerEnv
+    from deepgait_warp.planner.policy import load_planner_policy
+    from deepgait_warp.planner.search import PlanningContext
+
+    policy = load_planner_policy(shipped_policy_path("planner", "flat_world"))
+    cfg = env_config_for(policy.meta, "flat_world", 3, 4)
+    penv = PlannerEnv(cfg)
+    checked = CheckedPlanner(policy, candidates=4, noise=0.15, seed=4, lookahead=1)
+    bound = []
+    bind = checked.bind
+    checked.bind = lambda context: bound.append(context) or bind(context)
+    calls = []
+
+    def transition(prev, nxt):
+        calls.append(prev.num)
+        return penv.transition(prev, nxt)
+
+    h = Hierarchy(checked, PlannedBaseController(), cfg, penv.view, transition, penv.phase.clone(), penv.goal.clone(),
+                  10, seed=4)
+    for _ in range(150):
+        before = h.phases_used.clone()
+        h.step()
+        if bound and bool((h.phases_used > before).any()):
+            context = bound[-1]
+            rows = (h.phases_used > before).nonzero().squeeze(1)
+            assert isinstance(context, PlanningContext) and context.num_envs == rows.numel()
+            measured = h.env.state.base_pos_w[rows]
+            assert float((context.phase.position - measured).norm(dim=1).max()) < 0.05
+    assert bound and (h.phases_used >= 2).all()
+    # the mean and its one-phase lookahead are checked before the proposal, through the deployment's LP
+    assert checked.lp_cases >= 2 * int(h.phases_used.sum()) - h.num_envs
+    assert sum(calls) >= checked.lp_cases
+
+
+def test_run_names_the_planners_retries_in_its_table(capsys):
+    assert main(["run", "--terrain", "flat_world", "--episodes", "2", "--seed", "3", "--retries", "4",
+                 "--retry-noise", "0.2", "--lookahead", "1", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["planner_retries"] == {"retries": 4, "retry_noise": 0.2, "lookahead": 1, "lookahead_depth": 1}
+    assert 0.0 <= result["rows"][0]["planner_only_esr"] <= 1.0
+    assert "with 4 LP-checked retries (noise 0.2, lookahead 1 x 1)" in format_table(result)
+
+
 def test_planner_and_controller_meet_only_in_deployment():
     def imports(folder: str) -> set[str]:
         found = set()
@@ -316,6 +368,10 @@ def test_planner_and_controller_meet_only_in_deployment():
     (["--table", "--friction-cone", "pyramidal"], "--table: --friction-cone cannot be combined with it"),
     (["--replan-window", "0"], "--replan-window: 0 is out of range"),
     (["--replan-window", "51"], "--replan-window: 51 is out of range; expected 1 to 50"),
+    (["--retries", "4", "--planner", "heightmap_crawl"], "--retries: the learned planner's retries"),
+    (["--lookahead", "2"], "--lookahead: only with --retries K"),
+    (["--retries", "300"], "--retries: 300 is out of range"),
+    (["--table", "--retries", "4"], "--table: --retries cannot be combined with it"),
 ])
 def test_run_rejects_bad_input_in_one_line(argv, message, capsys):
     assert main(["run", *argv]) == 2

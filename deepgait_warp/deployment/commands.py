@@ -23,6 +23,7 @@ def _names(text: str, allowed: tuple[str, ...], flag: str) -> tuple[str, ...]:
 
 def register(subparsers) -> None:
     from deepgait_warp.deployment.evaluate import CONTROLLERS, DEPLOY_EVAL_SEED, PLANNERS
+    from deepgait_warp.planner.commands import add_retry_arguments
 
     p = subparsers.add_parser("run", help="GP -> GC -> PD in physics: ESR beside the planner-only ESR")
     p.add_argument("--terrain", help="terrain scenario (deepgait terrain list; default flat_world, with --table "
@@ -40,6 +41,7 @@ def register(subparsers) -> None:
                    help=f"comma-separated planners ({', '.join(PLANNERS)}; default policy)")
     p.add_argument("--planner-policy", help="planner .pt (default: the shipped one deployed on --terrain: its own, "
                                             "on temple_ascent the random_stairs one)")
+    add_retry_arguments(p, "with --planner policy: the learned planner proposes")
     p.add_argument("--controller", default="planned_base",
                    help=f"comma-separated controllers ({', '.join(CONTROLLERS)}; default planned_base)")
     p.add_argument("--controller-policy", help="controller .pt for --controller policy")
@@ -129,7 +131,7 @@ def _writable(path: str | None, suffixes: str | tuple[str, ...], flag: str) -> P
 # Options the table sets itself (deployment/table.py), with their defaults.
 _SET_BY_TABLE = {"replan_window": None, "planner": "policy", "planner_policy": None, "controller": "planned_base", "controller_policy": None,
                  "payload_kg": 0.0, "shank_scale": 1.0, "friction_cone": FRICTION_CONE, "record": None,
-                 "trajectory": None}
+                 "trajectory": None, "retries": 0, "lookahead": None, "lookahead_depth": 1}
 
 
 def cmd_table(args) -> int:
@@ -164,6 +166,7 @@ def cmd_table(args) -> int:
 
 def cmd_run(args) -> int:
     from deepgait_warp.deployment.evaluate import CONTROLLERS, PLANNERS, evaluate_deployment, format_table
+    from deepgait_warp.planner.commands import check_retry_arguments, checked_policy
     from deepgait_warp.io_utils import atomic_write_text
     from deepgait_warp.deployment.config import deployed_planner_path
     from deepgait_warp.planner.policy import load_planner_policy
@@ -174,6 +177,9 @@ def cmd_run(args) -> int:
 
     planners = _names(args.planner, PLANNERS, "--planner")
     controllers = _names(args.controller, CONTROLLERS, "--controller")
+    check_retry_arguments(args)
+    if args.retries > 0 and "policy" not in planners:
+        raise UserInputError("--retries: the learned planner's retries; expected --planner policy among the planners")
     if "policy" in controllers and args.controller_policy is None:
         raise UserInputError("--controller policy: needs --controller-policy FILE")
     ccfg = _controller_config(args.payload_kg, args.torque_limit_nm, args.shank_scale, args.friction_cone)
@@ -198,7 +204,7 @@ def cmd_run(args) -> int:
         recorders.append(lambda h: TrajectoryRecorder(h))
     with quiet_stdout(args.json):
         planner_path = deployed_planner_path(args.planner_policy, args.terrain)
-        planner = load_planner_policy(planner_path)
+        planner = checked_policy(args, load_planner_policy(planner_path))
         controller_policy = _controller_policy(args.controller_policy)
         section = args.section if args.section else args.sections
         result = evaluate_deployment(planner, args.terrain, section, args.episodes, args.seed, planners=planners,
@@ -219,6 +225,9 @@ def cmd_run(args) -> int:
     result["planner_policy"] = str(planner_path)
     result["payload_kg"] = args.payload_kg
     result["shank_scale"] = args.shank_scale
+    result["planner_retries"] = (None if args.retries == 0 else
+                                 {"retries": args.retries, "retry_noise": args.retry_noise, "lookahead": args.lookahead,
+                                  "lookahead_depth": args.lookahead_depth})
     result["files"] = written
     table = format_table(result)
     if out_dir is not None:

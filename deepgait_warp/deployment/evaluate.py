@@ -202,6 +202,13 @@ def _pct(v) -> str:
     return "-" if v is None else f"{100 * v:.1f}"
 
 
+def _retry_label(retries: dict | None) -> str:
+    if not retries:
+        return ""
+    ahead = "" if retries["lookahead"] is None else f", lookahead {retries['lookahead']} x {retries['lookahead_depth']}"
+    return f" with {retries['retries']} LP-checked retries (noise {retries['retry_noise']:g}{ahead})"
+
+
 def format_table(result: dict) -> str:
     """The rows as a Markdown table."""
     trained = result["training_seed"]
@@ -214,7 +221,8 @@ def format_table(result: dict) -> str:
                 if "replan_window_steps" in result.get("deployment", {}) else "")
              + (f", base mass {result['base_mass_kg']:g} kg" if result.get("base_mass_kg") else "")
              + (f", shank {result['shank_length_m']:.3f} m" if result.get("shank_length_m") else "")
-             + (f"; planner {Path(result['planner_policy']).name}" if result.get("planner_policy") else ""),
+             + (f"; planner {Path(result['planner_policy']).name}" if result.get("planner_policy") else "")
+             + _retry_label(result.get("planner_retries")),
              "",
              "| section | planner | controller | episodes | physics ESR % | planner-only ESR % | gap (points) "
              "| fell % (tipped over / body contact) | infeasible % | time-out % | LP rejections / ep "

@@ -71,7 +71,7 @@ def register_train(subparsers) -> None:
     p.set_defaults(func=cmd_train)
 
 
-def _add_retry_arguments(p, what: str) -> None:
+def add_retry_arguments(p, what: str) -> None:
     """--retries / --retry-noise / --lookahead: the policy with LP-checked retries (planner/checked.py)."""
     p.add_argument("--retries", type=int_in_range(0, 256), default=0,
                    help=f"{what} with this many LP-checked retries per refused proposal (actions drawn around "
@@ -87,7 +87,7 @@ def _add_retry_arguments(p, what: str) -> None:
                    help="with --lookahead: phases looked ahead (default 1; (1 + L)^depth checks per candidate)")
 
 
-def _check_retry_arguments(args) -> None:
+def check_retry_arguments(args) -> None:
     """--lookahead needs --retries, --lookahead-depth needs --lookahead (one line each)."""
     if args.lookahead is not None and args.retries == 0:
         raise UserInputError("--lookahead: only with --retries K (K >= 1)")
@@ -95,9 +95,9 @@ def _check_retry_arguments(args) -> None:
         raise UserInputError("--lookahead-depth: only with --lookahead L")
 
 
-def _checked_policy(args, policy):
+def checked_policy(args, policy):
     """``policy`` wrapped in its LP-checked retries where --retries asks for them (else itself)."""
-    _check_retry_arguments(args)
+    check_retry_arguments(args)
     if args.retries == 0:
         return policy
     from deepgait_warp.planner.checked import CheckedPlanner
@@ -133,7 +133,7 @@ def register_eval(subparsers) -> None:
     p.add_argument("--search-baseline", action="store_true",
                    help="with --section/--sections: the LP-search crawl too (planner/search.py; 120-320 LP "
                         "checks per environment and phase, 100-300 times the heightmap crawl's time)")
-    _add_retry_arguments(p, "with --section/--sections/--course: also the policy")
+    add_retry_arguments(p, "with --section/--sections/--course: also the policy")
     p.add_argument("--feasibility", choices=("lp", "static"), default="lp",
                    help="transition check to evaluate under (default: the LP)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -150,7 +150,7 @@ def register_plot(subparsers) -> None:
     p.add_argument("--baseline", default=None,
                    help="draw a baseline of the section table instead of the policy ('heightmap crawl', "
                         "'scripted crawl', 'zero actions', 'LP-search crawl'), in its own decoding")
-    _add_retry_arguments(p, "draw the policy")
+    add_retry_arguments(p, "draw the policy")
     p.set_defaults(func=cmd_plot)
 
 
@@ -217,7 +217,7 @@ def cmd_eval(args) -> int:
         raise UserInputError("--search-baseline: not with --no-baselines; expected one of the two")
     if args.retries > 0 and args.section is None and args.sections is None and not args.course:
         raise UserInputError("--retries: only with --section, --sections or --course")
-    _check_retry_arguments(args)
+    check_retry_arguments(args)
     if args.course:
         return _cmd_eval_course(args)
     section = args.section or args.sections
@@ -269,7 +269,7 @@ def _cmd_eval_course(args) -> int:
         cfg = dataclasses.replace(cfg, episode=dataclasses.replace(cfg.episode, start_region="start", goal_region=""))
         result = run_courses(policy, cfg, spacing)
         if args.retries > 0:  # the same courses, the policy's refused proposals retried
-            result["with_retries"] = run_courses(_checked_policy(args, policy), cfg, spacing) | {
+            result["with_retries"] = run_courses(checked_policy(args, policy), cfg, spacing) | {
                 "retries": args.retries, "retry_noise": args.retry_noise, "lookahead": args.lookahead,
                 "lookahead_depth": args.lookahead_depth}
         if not args.no_baselines:  # the same courses (same seed, starts and waypoints)
@@ -311,7 +311,7 @@ def cmd_plot(args) -> int:
     name = path.name
     if args.retries > 0 and args.baseline is not None:
         raise UserInputError("--retries: the policy's retries; not with --baseline")
-    policy = _checked_policy(args, policy)
+    policy = checked_policy(args, policy)
     if args.retries > 0:
         name = f"{name} with {args.retries} LP-checked retries" + (
             f", lookahead {args.lookahead} x {args.lookahead_depth}" if args.lookahead is not None else "")
