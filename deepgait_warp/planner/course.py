@@ -200,24 +200,38 @@ def format_course_report(result: dict, policy_path) -> str:
 
 
 def plot_course_failures(result: dict, out) -> None:
-    """Bar chart: courses completed and failed per section, written atomically to ``out`` (.png)."""
+    """Bar chart: courses completed and failed per section, written atomically to ``out`` (.png);
+    with ``result["with_retries"]`` the checked policy's bars beside the policy's."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import numpy as np
 
     from deepgait_warp.io_utils import atomic_path
 
+    runs = [("policy", result)]
+    if result.get("with_retries") is not None:
+        from deepgait_warp.planner.checked import CHECKED_NAME
+
+        runs.append((CHECKED_NAME, result["with_retries"]))
     names = list(result["failures_by_section"]) + ["completed"]
-    counts = list(result["failures_by_section"].values()) + [round(result["completed_rate"] * result["courses"])]
+    x = np.arange(len(names))
+    width = 0.8 / len(runs)
     fig, ax = plt.subplots(figsize=(8, 3.6))
-    colours = ["tab:red"] * (len(names) - 1) + ["tab:green"]
-    ax.bar(names, counts, color=colours)
+    for k, (label, run) in enumerate(runs):
+        counts = list(run["failures_by_section"].values()) + [round(run["completed_rate"] * run["courses"])]
+        colours = ["tab:red" if k == 0 else "tab:orange"] * (len(names) - 1) + ["tab:green" if k == 0 else "tab:olive"]
+        offset = (k - (len(runs) - 1) / 2) * width
+        ax.bar(x + offset, counts, width, color=colours, label=label)
+        for i, c in enumerate(counts):
+            ax.text(i + offset, c, str(c), ha="center", va="bottom", fontsize=8)
+    ax.set_xticks(x, names)
     ax.set_ylabel("courses")
-    ax.set_title(f"{result['terrain']}: where {result['courses']} courses end "
-                 f"({100 * result['completed_rate']:.0f} % completed)")
-    for i, c in enumerate(counts):
-        ax.text(i, c, str(c), ha="center", va="bottom", fontsize=8)
+    done = ", ".join(f"{label} {100 * run['completed_rate']:.0f} %" for label, run in runs)
+    ax.set_title(f"{result['terrain']}: where {result['courses']} courses end (completed: {done})")
+    if len(runs) > 1:
+        ax.legend(fontsize=8)
     ax.tick_params(axis="x", labelrotation=20)
     fig.tight_layout()
     with atomic_path(out) as tmp:
