@@ -240,33 +240,26 @@ def test_the_planner_walks_the_robots_on_their_measured_state():
     assert (h.outcome[walking] == RUNNING).any() or (h.outcome == REACHED).any()
 
 
-def test_a_deployed_search_crawl_plans_against_the_robots_measured_phases_and_the_lp():
-    """The LP-search crawl needs its env; in deployment it is bound, at every replan, to the
-    replanned robots' measured phases, their goals and phases used, and checks its candidates with
-    the deployment's own transition check."""
+def _deploy_bound_planner(planner, cfg, penv, steps: int = 150):
+    """Deploy ``planner`` (one that plans against its env) on ``penv``'s episodes; at every replan
+    check that it was bound to the replanned robots' measured phases. Returns (hierarchy, LP cases
+    the deployment's transition check was asked)."""
     from deepgait_warp.controller.planned_base import PlannedBaseController
-    from deepgait_warp.deployment.evaluate import planner_env_config, planner_for
     from deepgait_warp.deployment.hierarchy import Hierarchy
-    from deepgait_warp.planner.config import default_config
-    from deepgait_warp.planner.env import PlannerEnv
-    from deepgait_warp.planner.search import PlanningContext, SearchCrawl
+    from deepgait_warp.planner.search import PlanningContext
 
-    cfg = planner_env_config("search_crawl", default_config("flat_world", num_envs=3, seed=4))
-    penv = PlannerEnv(cfg)
-    search = planner_for("search_crawl", None, cfg.action, 10, cfg.episode.gap_depth_m)
-    assert isinstance(search, SearchCrawl)
     bound = []
-    bind = search.bind
-    search.bind = lambda context: bound.append(context) or bind(context)
+    bind = planner.bind
+    planner.bind = lambda context: bound.append(context) or bind(context)
     calls = []
 
     def transition(prev, nxt):
         calls.append(prev.num)
         return penv.transition(prev, nxt)
 
-    h = Hierarchy(search, PlannedBaseController(), cfg, penv.view, transition, penv.phase.clone(), penv.goal.clone(), 10,
-                  seed=4)
-    for _ in range(150):
+    h = Hierarchy(planner, PlannedBaseController(), cfg, penv.view, transition, penv.phase.clone(), penv.goal.clone(),
+                  10, seed=4)
+    for _ in range(steps):
         before = h.phases_used.clone()
         h.step()
         if bound and bool((h.phases_used > before).any()):
@@ -278,50 +271,43 @@ def test_a_deployed_search_crawl_plans_against_the_robots_measured_phases_and_th
             assert float((context.phase.position - measured).norm(dim=1).max()) < 0.05
             assert torch.equal(context.episode_length_buf, before[rows])
     assert bound and (h.phases_used >= 2).all()
+    return h, sum(calls)
+
+
+def test_a_deployed_search_crawl_plans_against_the_robots_measured_phases_and_the_lp():
+    """The LP-search crawl needs its env; in deployment it is bound, at every replan, to the
+    replanned robots' measured phases, their goals and phases used, and checks its candidates with
+    the deployment's own transition check."""
+    from deepgait_warp.deployment.evaluate import planner_env_config, planner_for
+    from deepgait_warp.planner.config import default_config
+    from deepgait_warp.planner.env import PlannerEnv
+    from deepgait_warp.planner.search import SearchCrawl
+
+    cfg = planner_env_config("search_crawl", default_config("flat_world", num_envs=3, seed=4))
+    penv = PlannerEnv(cfg)
+    search = planner_for("search_crawl", None, cfg.action, 10, cfg.episode.gap_depth_m)
+    assert isinstance(search, SearchCrawl)
+    h, lp_cases = _deploy_bound_planner(search, cfg, penv)
     assert search.lp_cases > 10 * int(h.phases_used.sum())   # candidates and look ahead, not one check per phase
-    assert sum(calls) >= search.lp_cases
+    assert lp_cases >= search.lp_cases
 
 
 def test_a_deployed_checked_planner_retries_against_the_robots_measured_phases():
     """The learned planner with LP-checked retries (``--retries``) is bound, at every replan, to the
     replanned robots' measured phases, and asks the deployment's own LP before it proposes."""
-    from deepgait_warp.controller.planned_base import PlannedBaseController
-    from deepgait_warp.deployment.hierarchy import Hierarchy
     from deepgait_warp.learning.shipped import shipped_policy_path
     from deepgait_warp.planner.checked import CheckedPlanner
     from deepgait_warp.planner.evaluate import env_config_for
     from deepgait_warp.planner.env import PlannerEnv
     from deepgait_warp.planner.policy import load_planner_policy
-    from deepgait_warp.planner.search import PlanningContext
 
     policy = load_planner_policy(shipped_policy_path("planner", "flat_world"))
     cfg = env_config_for(policy.meta, "flat_world", 3, 4)
-    penv = PlannerEnv(cfg)
     checked = CheckedPlanner(policy, candidates=4, noise=0.15, seed=4, lookahead=1)
-    bound = []
-    bind = checked.bind
-    checked.bind = lambda context: bound.append(context) or bind(context)
-    calls = []
-
-    def transition(prev, nxt):
-        calls.append(prev.num)
-        return penv.transition(prev, nxt)
-
-    h = Hierarchy(checked, PlannedBaseController(), cfg, penv.view, transition, penv.phase.clone(), penv.goal.clone(),
-                  10, seed=4)
-    for _ in range(150):
-        before = h.phases_used.clone()
-        h.step()
-        if bound and bool((h.phases_used > before).any()):
-            context = bound[-1]
-            rows = (h.phases_used > before).nonzero().squeeze(1)
-            assert isinstance(context, PlanningContext) and context.num_envs == rows.numel()
-            measured = h.env.state.base_pos_w[rows]
-            assert float((context.phase.position - measured).norm(dim=1).max()) < 0.05
-    assert bound and (h.phases_used >= 2).all()
+    h, lp_cases = _deploy_bound_planner(checked, cfg, PlannerEnv(cfg))
     # the mean and its one-phase lookahead are checked before the proposal, through the deployment's LP
     assert checked.lp_cases >= 2 * int(h.phases_used.sum()) - h.num_envs
-    assert sum(calls) >= checked.lp_cases
+    assert lp_cases >= checked.lp_cases
 
 
 def test_run_names_the_planners_retries_in_its_table(capsys):
