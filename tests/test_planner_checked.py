@@ -190,3 +190,24 @@ def test_a_passing_mean_costs_one_check_and_its_lookahead_tree(lookahead, depth)
     assert torch.equal(checked(env.get_observations()), policy(env.get_observations()))
     per_env = sum((1 + lookahead) ** d for d in range(depth + 1))   # the mean, then each level's draws
     assert checked.lp_cases == env.num_envs * per_env and checked.rescued == 0
+
+
+# The shipped checked Temple-Ascent planner (deepgait_warp/policies/checked/, a clone of the LP-search
+# crawl) with the retry settings docs/results.md reports (K 64, noise 0.25, lookahead 4 x 2): floors
+# under its figures on this test's 32 episodes of held-out seed 7; the plain policy crosses neither.
+CHECKED_ESR_FLOORS = {"gaps": 0.65, "stepping_stones": 0.45}
+
+
+@pytest.mark.slow
+def test_the_shipped_checked_planner_crosses_the_gaps_and_stepping_stones():
+    from deepgait_warp.learning.shipped import POLICY_DIR
+    from deepgait_warp.planner.evaluate import SECTION_EVAL_SEED, evaluate_sections
+    from deepgait_warp.planner.policy import load_planner_policy
+
+    policy = load_planner_policy(POLICY_DIR / "checked" / "planner_temple_ascent.pt")
+    for section, floor in CHECKED_ESR_FLOORS.items():
+        result = evaluate_sections(policy, policy.meta, "temple_ascent", section, 32, SECTION_EVAL_SEED,
+                                   baselines=False, retries=64, retry_noise=0.25, lookahead=4, lookahead_depth=2)
+        esr = {r["policy"]: r["esr"] for r in result["rows"]}
+        assert esr[CHECKED_NAME] >= floor, (section, esr)
+        assert esr["policy"] <= 0.1, (section, esr)

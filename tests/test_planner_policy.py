@@ -55,7 +55,8 @@ def test_onnx_parity(tmp_path):
     assert np.abs(out - ref).max() <= 1e-5
 
 
-@pytest.mark.parametrize("path", sorted(POLICY_DIR.glob("planner_*.pt")), ids=lambda p: p.name)
+@pytest.mark.parametrize("path", sorted(POLICY_DIR.glob("planner_*.pt")) + sorted(POLICY_DIR.glob("checked/planner_*.pt")),
+                         ids=lambda p: str(p.relative_to(POLICY_DIR)))
 def test_shipped_policy_loads_and_its_onnx_matches(path, tmp_path):
     from deepgait_warp.learning import export_onnx, load_policy
 

@@ -36,7 +36,10 @@ def _export_module(actor: torch.nn.Module, path: Path) -> torch.nn.Module:
 
 
 def onnx_parity(onnx_path: str | Path, onnx_model: torch.nn.Module, batch: int = 64, seed: int = 0) -> float:
-    """Max abs difference between onnxruntime and torch on random observations."""
+    """Max abs difference between onnxruntime and torch on random observations, relative to the
+    outputs' scale (divided by max(1, max |output|)): random observations lie far outside the
+    normaliser's statistics, where a policy's means reach tens and float32 rounding alone differs
+    by more than 1e-5 absolute."""
     import onnxruntime as ort
 
     gen = torch.Generator().manual_seed(seed)
@@ -47,13 +50,14 @@ def onnx_parity(onnx_path: str | Path, onnx_model: torch.nn.Module, batch: int =
     session = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
     feeds = {name: x.numpy() for name, x in zip(onnx_model.input_names, inputs)}
     got = session.run(None, feeds)[0]
-    return float(np.max(np.abs(got - expected)))
+    return float(np.max(np.abs(got - expected)) / max(1.0, float(np.max(np.abs(expected)))))
 
 
 def export_actor(actor: torch.nn.Module, out_path: str | Path, tolerance: float = 1e-5) -> float:
     """Export ``actor`` to ``out_path`` (atomically); returns the parity error.
 
-    Raises RuntimeError when onnxruntime disagrees with torch by more than ``tolerance``:
+    Raises RuntimeError when onnxruntime disagrees with torch by more than ``tolerance`` (relative
+    to the outputs' scale, ``onnx_parity``):
     a silently wrong export is worse than none.
     """
     out_path = Path(out_path)
@@ -61,7 +65,7 @@ def export_actor(actor: torch.nn.Module, out_path: str | Path, tolerance: float 
         onnx_model = _export_module(actor, tmp)
         err = onnx_parity(tmp, onnx_model)
         if err > tolerance:
-            raise RuntimeError(f"ONNX export disagrees with torch: max abs diff {err:.2e} > {tolerance:.0e}")
+            raise RuntimeError(f"ONNX export disagrees with torch: max diff {err:.2e} of the outputs' scale > {tolerance:.0e}")
     return err
 
 
