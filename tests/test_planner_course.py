@@ -50,6 +50,29 @@ def test_course_starts_face_along_the_course_within_the_attitude_bounds(temple_v
     assert bool(((x >= min(start[0], start[2])) & (x <= max(start[0], start[2]))).all())
 
 
+def test_a_walk_gets_the_training_episodes_phases_per_metre():
+    from deepgait_warp.planner.sections import phases_for_walk
+
+    # training: 50 phases for goals up to 2 m away, less the 0.5 m success radius
+    assert phases_for_walk(1.5, 50, (1.0, 2.0), 0.5) == 50
+    assert phases_for_walk(2.4, 50, (1.0, 2.0), 0.5) == 80
+    assert phases_for_walk(0.3, 50, (1.0, 2.0), 0.5) == 50   # never below the training budget
+
+
+def test_a_longer_leg_gets_its_lengths_phase_budget_beyond_the_envs_episode():
+    """Standing still on legs 2.4 m long times out after the sections' budget for 2.4 m (80 phases),
+    not after the env's 50-phase episode: the course renews the episode within the leg."""
+    from deepgait_warp.planner.baselines import zero_actions
+    from deepgait_warp.planner.course import run_courses
+
+    cfg = default_config("temple_ascent", num_envs=3, seed=7, feasibility="static")
+    cfg = dataclasses.replace(cfg, episode=dataclasses.replace(cfg.episode, start_region="start", goal_region=""))
+    result = run_courses(zero_actions(cfg.action), cfg, spacing_m=2.4)
+    assert result["endings"] == {"time out": 3} and result["mean_waypoints_reached"] == 0.0
+    # 2.2-2.4 m to the first waypoints: 74-80 phases (a 50-phase episode ended every course at 50)
+    assert result["phase_budget_per_leg_max"] >= 70 and result["mean_phases"] >= 70, result
+
+
 def test_a_failure_is_named_by_the_next_section_not_yet_crossed(temple_view):
     sections = course_sections(temple_view.terrain, "x")
     by_exit = sorted((max(c.entry_m, c.exit_m), s.name) for s in sections for c in s.crossings)
@@ -82,6 +105,8 @@ def test_courses_cli_reports_every_course_and_draws_where_they_end(tmp_path, cap
     failed = sum(result["failures_by_section"].values())
     assert failed + round(result["completed_rate"] * 4) == 4
     assert sum(result["endings"].values()) == failed
+    # each leg its length's budget by the sections' phases per metre: 50 for 1.5 m legs, more in the gap field
+    assert result["phase_budget_per_leg_min"] == 50 and 60 <= result["phase_budget_per_leg_max"] <= 120
     # starts face along the course: the shipped planner climbs the first stairs on most courses
     assert result["failures_by_section"]["stairs_up"] <= 1
     assert out.is_file() and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

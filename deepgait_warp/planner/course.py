@@ -11,8 +11,15 @@ line across it, so every waypoint is a place the robot can stand; the last one l
 a point (Temple-Ascent's gap field has none between its gaps) the nearest one may lie up to
 ~0.9 m off it, so two waypoints can be up to ~2.4 m apart there.
 
-A robot has the usual phase budget (``episode.max_phases``) per waypoint; reaching one (within
-the success radius) hands it the next, with no reset (``PlannerEnv.continue_from``). A course
+Each leg (start or waypoint to the next waypoint) has the sections' phase budget for its length
+(``planner.sections.phases_for_walk``: the training episodes' phases per metre, at least
+``episode.max_phases``; a robot may start a leg up to the success radius short of its waypoint
+and must come within it of the next): 50 phases where waypoints lie 1.5 m apart, about 80 where
+the gap field's lie 2.4 m apart. The env's own episodes stay ``episode.max_phases`` long, so the
+policy observes the phase counter it was trained with: a robot still within its leg's budget when
+its episode would time out goes on towards the same waypoint with a fresh episode. Reaching a
+waypoint (within the success radius) hands the robot the next, with no reset
+(``PlannerEnv.continue_from``). A course
 fails at its first refused proposal or exhausted budget. Where it failed is named by the next
 section not yet crossed: the first section (``planner.sections.course_sections``) whose exit edge
 lies ahead of the base, so a robot that stops on the landing before the gaps failed "at the
@@ -110,7 +117,7 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
     the share completed, the failures per section and per ending, and each course's record."""
     from deepgait_warp.planner.env import PlannerEnv
     from deepgait_warp.planner.evaluate import bind_policy
-    from deepgait_warp.planner.sections import course_sections
+    from deepgait_warp.planner.sections import course_sections, phases_for_walk
 
     if not 0.2 <= spacing_m <= 5.0:
         raise UserInputError(f"--spacing: {spacing_m} m is out of range; expected 0.2 to 5 m between waypoints")
@@ -122,6 +129,11 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
     n = env.num_envs
     waypoints = course_waypoints(env.view, env.phase.position.cpu(), axis, spacing_m, cfg.seed).to(env.device)
     num_waypoints = waypoints.shape[1]
+    ep = cfg.episode
+    legs_m = torch.cat([env.phase.position[:, None, :2].cpu(), waypoints[..., :2].cpu()], 1).diff(dim=1).norm(dim=-1)
+    leg_budget = torch.tensor([[phases_for_walk(float(d), ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)
+                                for d in row] for row in legs_m], dtype=torch.long)  # (N,W)
+    leg_phases = torch.zeros(n, dtype=torch.long)  # phases on the current leg
     reached_count = torch.zeros(n, dtype=torch.long, device=env.device)
     env.continue_from(torch.arange(n, device=env.device), None, waypoints[:, 0])
     active = torch.ones(n, dtype=torch.bool, device=env.device)
@@ -130,14 +142,22 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
     fail_along = torch.full((n,), float("nan"))
     phases = torch.zeros(n, dtype=torch.long)
     obs = env.get_observations()
-    budget = num_waypoints * cfg.episode.max_phases + 1
-    for _ in range(budget):
+    course_index = torch.arange(n)
+    for _ in range(int(leg_budget.sum(1).max()) + 1):
         if not bool(active.any()):
             break
+        # an episode about to time out within its leg's budget goes on towards the same waypoint
+        leg = reached_count.cpu().clamp(max=num_waypoints - 1)
+        renew = (active.cpu() & (env.episode_length_buf.cpu() >= env.max_episode_length - 1)
+                 & (leg_phases + 1 < leg_budget[course_index, leg])).nonzero().flatten()
+        if renew.numel():
+            env.continue_from(renew.to(env.device), None, waypoints[renew.to(env.device), reached_count[renew.to(env.device)]])
+            obs = env.get_observations()
         before = env.phase.position[:, axis].clone()
         obs, _, dones, _ = env.step(policy(obs))
         info = env.last_info
         phases += active.long().cpu()
+        leg_phases += active.long().cpu()
         reached = info["reached"] & active
         failed = dones.bool() & ~info["reached"] & active
         status = info["status"].cpu()
@@ -147,6 +167,7 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
         fail_along[failed_cpu] = before.cpu()[failed_cpu]
         active &= ~failed
         reached_count += reached.long()
+        leg_phases[reached.cpu()] = 0
         finished = reached & (reached_count >= num_waypoints)
         completed |= finished
         active &= ~finished
@@ -163,10 +184,12 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
     return {
         "terrain": cfg.terrain, "terrain_seed": cfg.terrain_seed, "terrain_file": cfg.terrain_file,
         "seed": cfg.seed, "courses": n,
-        "waypoints": num_waypoints, "spacing_m": spacing_m, "phase_budget_per_waypoint": cfg.episode.max_phases,
+        "waypoints": num_waypoints, "spacing_m": spacing_m, "phase_budget_per_leg_min": int(leg_budget.min()),
+        "phase_budget_per_leg_max": int(leg_budget.max()),
         "completed_rate": float(completed.float().mean()),
         "failures_by_section": failures, "endings": endings,
         "mean_waypoints_reached": float(reached_count.float().mean()),
+        "mean_phases": float(phases.float().mean()),
         "mean_phases_completed": (float(phases[completed.cpu()].float().mean()) if bool(completed.any()) else None),
         "wall_s": time.perf_counter() - t0,
     }
@@ -177,7 +200,8 @@ def format_course_report(result: dict, policy_path) -> str:
 
     lines = [f"planner courses on {terrain_label(result)}, seed {result['seed']}: "
              f"{result['courses']} courses, {result['waypoints']} waypoints {result['spacing_m']} m apart, "
-             f"{result['phase_budget_per_waypoint']} phases per waypoint; policy {policy_path}",
+             f"{result['phase_budget_per_leg_min']}-{result['phase_budget_per_leg_max']} phases per leg "
+             f"(the sections' phases per metre); policy {policy_path}",
              f"completed: {100 * result['completed_rate']:.1f} %  (waypoints reached per course: "
              f"{result['mean_waypoints_reached']:.1f} of {result['waypoints']})",
              "failures by section (the next section not yet crossed):"]

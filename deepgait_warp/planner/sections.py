@@ -193,13 +193,18 @@ def select_sections(terrain, choice: str) -> list[Section]:
     return [table[choice]]
 
 
-def phase_budget(section: Section, max_phases: int, goal_distance_range_m, success_radius_m: float) -> int:
-    """Phases allowed for the section's episodes: the training episodes' allowance per metre to
-    walk (``max_phases`` for the longest training goal, less the success radius), scaled to the
-    section's longest episode, and never below ``max_phases``."""
+def phases_for_walk(walk_m: float, max_phases: int, goal_distance_range_m, success_radius_m: float) -> int:
+    """Phases allowed for a walk of ``walk_m``: the training episodes' allowance per metre to walk
+    (``max_phases`` for the longest training goal, less the success radius), never below ``max_phases``."""
     train_walk_m = max(goal_distance_range_m[1] - success_radius_m, 0.1)
-    walk_m = section.longest_episode_m() - success_radius_m
     return max(max_phases, math.ceil(max_phases * walk_m / train_walk_m))
+
+
+def phase_budget(section: Section, max_phases: int, goal_distance_range_m, success_radius_m: float) -> int:
+    """Phases allowed for the section's episodes: ``phases_for_walk`` of the section's longest
+    episode, less the success radius."""
+    return phases_for_walk(section.longest_episode_m() - success_radius_m, max_phases, goal_distance_range_m,
+                           success_radius_m)
 
 
 def with_phase_budget(cfg, section: Section):
