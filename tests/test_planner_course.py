@@ -105,6 +105,14 @@ def test_courses_cli_reports_every_course_and_draws_where_they_end(tmp_path, cap
     failed = sum(result["failures_by_section"].values())
     assert failed + round(result["completed_rate"] * 4) == 4
     assert sum(result["endings"].values()) == failed
+    # one record per course: where it ended, heading for which waypoint
+    records = result["records"]
+    assert len(records) == 4
+    for name, count in result["failures_by_section"].items():
+        assert sum(r["section"] == name for r in records) == count
+    for r in records:
+        assert r["completed"] or (r["ending"] in ("infeasible", "solver failed", "time out")
+                                  and len(r["end_xy_m"]) == 2 and r["end_to_waypoint_m"] >= 0.0)
     # each leg its length's budget by the sections' phases per metre: 50 for 1.5 m legs, more in the gap field
     assert result["phase_budget_per_leg_min"] == 50 and 60 <= result["phase_budget_per_leg_max"] <= 120
     # starts face along the course: the shipped planner climbs the first stairs on most courses

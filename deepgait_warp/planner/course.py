@@ -140,6 +140,8 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
     completed = torch.zeros_like(active)
     ended_by = torch.full((n,), -1, dtype=torch.long)  # index into ENDINGS; -1: not failed
     fail_along = torch.full((n,), float("nan"))
+    end_xy = torch.full((n, 2), float("nan"))          # base where a failed course ended (m)
+    end_to_waypoint = torch.full((n,), float("nan"))   # its distance to the waypoint it was heading for (m)
     phases = torch.zeros(n, dtype=torch.long)
     obs = env.get_observations()
     course_index = torch.arange(n)
@@ -154,6 +156,7 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
             env.continue_from(renew.to(env.device), None, waypoints[renew.to(env.device), reached_count[renew.to(env.device)]])
             obs = env.get_observations()
         before = env.phase.position[:, axis].clone()
+        before_xy = env.phase.position[:, :2].clone()
         obs, _, dones, _ = env.step(policy(obs))
         info = env.last_info
         phases += active.long().cpu()
@@ -165,6 +168,11 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
         failed_cpu = failed.cpu()
         ended_by[failed_cpu] = code[failed_cpu]
         fail_along[failed_cpu] = before.cpu()[failed_cpu]
+        if bool(failed_cpu.any()):
+            lost = failed.nonzero().flatten()
+            end_xy[lost.cpu()] = before_xy[lost].cpu()
+            heading_for = waypoints[lost, reached_count[lost].clamp(max=num_waypoints - 1), :2]
+            end_to_waypoint[lost.cpu()] = (before_xy[lost] - heading_for).norm(dim=1).cpu()
         active &= ~failed
         reached_count += reached.long()
         leg_phases[reached.cpu()] = 0
@@ -191,6 +199,11 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
         "mean_waypoints_reached": float(reached_count.float().mean()),
         "mean_phases": float(phases.float().mean()),
         "mean_phases_completed": (float(phases[completed.cpu()].float().mean()) if bool(completed.any()) else None),
+        "records": [{"completed": bool(completed[i]), "waypoints_reached": int(reached_count[i]),
+                     "ending": None if ended_by[i] < 0 else ENDINGS[int(ended_by[i])], "section": where[i],
+                     "end_xy_m": None if completed[i] else [round(float(v), 3) for v in end_xy[i]],
+                     "end_to_waypoint_m": None if completed[i] else round(float(end_to_waypoint[i]), 3),
+                     "phases": int(phases[i])} for i in range(n)],
         "wall_s": time.perf_counter() - t0,
     }
 
