@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from deepgait_warp.cli import main
+from deepgait_warp.errors import UserInputError
 from deepgait_warp.planner.config import default_config
 from deepgait_warp.planner.course import GOAL_LANDING, CourseSampler, course_waypoints, failure_section
 from deepgait_warp.planner.env import PlannerEnv
@@ -22,8 +23,8 @@ def temple_view():
 
 def test_waypoints_are_standing_poses_from_the_start_to_the_goal_region(temple_view):
     starts = torch.tensor([[1.0, 0.3, 0.0], [1.5, -0.4, 0.0]])
-    wp = course_waypoints(temple_view, starts, axis=0, spacing_m=1.5, seed=7)
-    assert wp.shape[0] == 2 and wp.shape[1] >= 15
+    wp, count = course_waypoints(temple_view, starts, axis=0, spacing_m=1.5, seed=7)
+    assert wp.shape[0] == 2 and wp.shape[1] >= 15 and bool((count == wp.shape[1]).all())
     gaps = (wp[:, 1:, 0] - wp[:, :-1, 0])
     # forward; 1.5 m apart except where the nearest standing pose to a point lies off it (over the
     # gap field none stands between the gaps)
@@ -34,6 +35,25 @@ def test_waypoints_are_standing_poses_from_the_start_to_the_goal_region(temple_v
     assert ((wp[:, -1, 0] >= goal[0]) & (wp[:, -1, 0] <= goal[2])).all()
     # from the pool of standing poses, on the start's line across the course where poses stand there
     assert ((wp[:, :, 1] - starts[:, None, 1]).abs().median() < 0.2)
+
+
+def test_landing_waypoints_chain_the_section_crossings(temple_view):
+    from deepgait_warp.planner.sections import LANDING_REGIONS
+
+    starts = torch.tensor([[1.0, 0.3, 0.0], [1.5, -0.4, 0.0]])
+    wp, count = course_waypoints(temple_view, starts, axis=0, spacing_m=1.5, seed=7, mode="landings")
+    landings = [r for name in LANDING_REGIONS for r in temple_view.regions.get(name, ())]
+    for i in range(2):
+        kept = wp[i, :int(count[i])]
+        for x, y, _ in kept.tolist():
+            assert any(min(r[0], r[2]) <= x <= max(r[0], r[2]) and min(r[1], r[3]) <= y <= max(r[1], r[3])
+                       for r in landings)
+        steps = kept[1:, 0] - kept[:-1, 0]
+        assert bool((steps > 0.0).all())                # forward, no pose twice
+        assert float(steps.max()) > 2.5                  # a leg crosses a whole section
+        assert torch.equal(wp[i, int(count[i]):], kept[-1:].expand(wp.shape[1] - int(count[i]), 3))
+    with pytest.raises(UserInputError, match="--waypoints: 'roads' is not allowed"):
+        course_waypoints(temple_view, starts, axis=0, spacing_m=1.5, seed=7, mode="roads")
 
 
 def test_course_starts_face_along_the_course_within_the_attitude_bounds(temple_view):
@@ -134,6 +154,8 @@ def test_course_options_are_checked(capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "'flat_world' has no course" in err[0] and "temple_ascent" in err[0]
     assert main(["eval", "planner", "--terrain", "temple_ascent", "--plot", "x.png"]) == 2
+    assert "only with --course" in capsys.readouterr().err
+    assert main(["eval", "planner", "--terrain", "temple_ascent", "--waypoints", "landings"]) == 2
     assert "only with --course" in capsys.readouterr().err
     assert main(["eval", "planner", "--terrain", "temple_ascent", "--course", "--plot", "x.jpg"]) == 2
     assert "must end in .png" in capsys.readouterr().err

@@ -129,6 +129,9 @@ def register_eval(subparsers) -> None:
     p.add_argument("--spacing", type=float, default=None,
                    help="with --course: metres between waypoints (default 1.5)")
     p.add_argument("--plot", default=None, help="with --course: a bar chart of where the courses end (.png)")
+    p.add_argument("--waypoints", default=None, choices=("spaced", "landings"),
+                   help="with --course: standing poses nearest to points every --spacing (spaced, the default) or "
+                        "only those on the landings (landings: the course as a chain of section crossings)")
     p.add_argument("--no-baselines", action="store_true", help="with --section/--sections/--course: the policy only")
     p.add_argument("--search-baseline", action="store_true",
                    help="with --section/--sections: the LP-search crawl too (planner/search.py; 120-320 LP "
@@ -209,8 +212,8 @@ def _policy_and_config(args, num_envs: int):
 def cmd_eval(args) -> int:
     from deepgait_warp.planner.evaluate import evaluate_policy, format_report
 
-    if (args.spacing is not None or args.plot is not None) and not args.course:
-        raise UserInputError("--spacing/--plot: only with --course")
+    if (args.spacing is not None or args.plot is not None or args.waypoints is not None) and not args.course:
+        raise UserInputError("--spacing/--plot/--waypoints: only with --course")
     if args.search_baseline and args.section is None and args.sections is None:
         raise UserInputError("--search-baseline: only with --section or --sections")
     if args.search_baseline and args.no_baselines:
@@ -267,16 +270,17 @@ def _cmd_eval_course(args) -> int:
     with quiet_stdout(args.json):
         path, policy, cfg = _policy_and_config(args, args.episodes)
         cfg = dataclasses.replace(cfg, episode=dataclasses.replace(cfg.episode, start_region="start", goal_region=""))
-        result = run_courses(policy, cfg, spacing)
+        mode = args.waypoints or "spaced"
+        result = run_courses(policy, cfg, spacing, waypoint_mode=mode)
         if args.retries > 0:  # the same courses, the policy's refused proposals retried
-            result["with_retries"] = run_courses(checked_policy(args, policy), cfg, spacing) | {
+            result["with_retries"] = run_courses(checked_policy(args, policy), cfg, spacing, waypoint_mode=mode) | {
                 "retries": args.retries, "retry_noise": args.retry_noise, "lookahead": args.lookahead,
                 "lookahead_depth": args.lookahead_depth}
         if not args.no_baselines:  # the same courses (same seed, starts and waypoints)
             from deepgait_warp.planner.baselines import baseline_env_config, baseline_policies
 
             baseline_cfg = baseline_env_config(cfg)
-            result["baselines"] = {name: run_courses(base, baseline_cfg, spacing) for name, base in
+            result["baselines"] = {name: run_courses(base, baseline_cfg, spacing, waypoint_mode=mode) for name, base in
                                    baseline_policies(cfg.action, cfg.episode.max_phases, cfg.episode.gap_depth_m).items()}
     result["policy"] = str(path)
     if args.plot is not None:

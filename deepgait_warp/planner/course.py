@@ -9,7 +9,10 @@ evenly spaced points (at most ``spacing_m`` apart) from its start along the axis
 line across it, so every waypoint is a place the robot can stand; the last one lies at the middle of the goal region. ``spacing_m``
 (1.5 m) lies within the goal distances the planners train on (1-2 m); where no pose stands near
 a point (Temple-Ascent's gap field has none between its gaps) the nearest one may lie up to
-~0.9 m off it, so two waypoints can be up to ~2.4 m apart there.
+~0.9 m off it, so two waypoints can be up to ~2.4 m apart there. With ``--waypoints landings``
+only the poses on the landings qualify: a course is then the chain of its section crossings, each
+leg from one landing across a section to the next, as a section episode crosses it. A pose
+nearest to two consecutive points is one waypoint.
 
 Each leg (start or waypoint to the next waypoint) has the sections' phase budget for its length
 (``planner.sections.phases_for_walk``: the training episodes' phases per metre, at least
@@ -69,21 +72,49 @@ def _region_centre_m(view, region: str, axis: int) -> float:
     return 0.5 * (lo + hi)
 
 
-def course_waypoints(view, starts: torch.Tensor, axis: int, spacing_m: float, seed: int) -> torch.Tensor:
-    """(N,W,3) waypoints (x, y, ground z) for starts (N,3): standing poses nearest to W evenly spaced
-    points (at most ``spacing_m`` apart) from each start to the goal region's middle, along ``axis``."""
+WAYPOINT_MODES = ("spaced", "landings")
+
+
+def course_waypoints(view, starts: torch.Tensor, axis: int, spacing_m: float, seed: int,
+                     mode: str = "spaced") -> tuple[torch.Tensor, torch.Tensor]:
+    """(waypoints (N,W,3) as (x, y, ground z), count (N,)) for starts (N,3): standing poses nearest to
+    evenly spaced points (at most ``spacing_m`` apart) from each start to the goal region's middle,
+    along ``axis``; with ``mode`` "landings" only poses on the landings (a course as a chain of
+    section crossings). A pose nearest to two consecutive points is one waypoint; a robot's
+    ``count`` waypoints come first, the last of them repeated after."""
+    from deepgait_warp.planner.sections import LANDING_REGIONS
+
+    if mode not in WAYPOINT_MODES:
+        raise UserInputError(f"--waypoints: {mode!r} is not allowed; expected one of {', '.join(WAYPOINT_MODES)}")
     end = _region_centre_m(view, "goal", axis)
     rng = np.random.default_rng(seed + POOL_SEED_OFFSET)
     pool = torch.as_tensor(view.standing_poses(rng, POOL_SIZE)[0], dtype=torch.float32)  # (P,3)
+    if mode == "landings":
+        on = torch.zeros(len(pool), dtype=torch.bool)
+        for name in LANDING_REGIONS:
+            for x0, y0, x1, y1 in view.regions.get(name, ()):
+                on |= ((pool[:, 0] >= min(x0, x1)) & (pool[:, 0] <= max(x0, x1))
+                       & (pool[:, 1] >= min(y0, y1)) & (pool[:, 1] <= max(y0, y1)))
+        pool = pool[on]
     start_along = starts[:, axis].float()  # (N,)
-    # one count for every course (the longest needs it), so each robot's points are evenly spaced
-    # from its own start, at most spacing_m apart
-    count = max(1, int(np.ceil(float((end - start_along).max()) / spacing_m)))
-    fraction = torch.arange(1, count + 1, dtype=torch.float32) / count  # (W,)
-    targets = starts[:, None, :2].float().repeat(1, count, 1)
+    # one count of points for every course (the longest needs it), so each robot's points are evenly
+    # spaced from its own start, at most spacing_m apart
+    points = max(1, int(np.ceil(float((end - start_along).max()) / spacing_m)))
+    fraction = torch.arange(1, points + 1, dtype=torch.float32) / points  # (W,)
+    targets = starts[:, None, :2].float().repeat(1, points, 1)
     targets[..., axis] = start_along[:, None] + (end - start_along)[:, None] * fraction
-    nearest = torch.cdist(targets.reshape(-1, 2), pool[:, :2]).argmin(1)
-    return pool[nearest].reshape(starts.shape[0], count, 3)
+    nearest = torch.cdist(targets.reshape(-1, 2), pool[:, :2]).argmin(1).reshape(starts.shape[0], points)
+    # drop a pose repeated by the next point, keep the order: the kept ones first, the last one after
+    new = torch.ones_like(nearest, dtype=torch.bool)
+    new[:, 1:] = nearest[:, 1:] != nearest[:, :-1]
+    count = new.sum(1)
+    slot = torch.cumsum(new.long(), 1) - 1                                   # (N,W) slot of each kept pose
+    packed = torch.empty_like(nearest)
+    packed.scatter_(1, torch.where(new, slot, torch.full_like(slot, points - 1)), nearest)
+    kept = torch.arange(points)[None, :] < count[:, None]
+    last = nearest[:, -1:].expand_as(nearest)
+    packed = torch.where(kept, packed, last)
+    return pool[packed], count
 
 
 class CourseSampler(EpisodeSampler):
@@ -112,7 +143,8 @@ def failure_section(sections, along_m: float, axis: int) -> str:
 
 
 @torch.no_grad()
-def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACING_M, view=None) -> dict:
+def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACING_M, view=None,
+                waypoint_mode: str = "spaced") -> dict:
     """``cfg.num_envs`` courses of ``policy`` (deterministic actions) from the start region; returns
     the share completed, the failures per section and per ending, and each course's record."""
     from deepgait_warp.planner.env import PlannerEnv
@@ -127,7 +159,8 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
     bind_policy(policy, env)
     sections = course_sections(env.view.terrain, "xy"[axis])
     n = env.num_envs
-    waypoints = course_waypoints(env.view, env.phase.position.cpu(), axis, spacing_m, cfg.seed).to(env.device)
+    waypoints, count = course_waypoints(env.view, env.phase.position.cpu(), axis, spacing_m, cfg.seed, waypoint_mode)
+    waypoints, count = waypoints.to(env.device), count.to(env.device)
     num_waypoints = waypoints.shape[1]
     ep = cfg.episode
     legs_m = torch.cat([env.phase.position[:, None, :2].cpu(), waypoints[..., :2].cpu()], 1).diff(dim=1).norm(dim=-1)
@@ -176,7 +209,7 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
         active &= ~failed
         reached_count += reached.long()
         leg_phases[reached.cpu()] = 0
-        finished = reached & (reached_count >= num_waypoints)
+        finished = reached & (reached_count >= count)
         completed |= finished
         active &= ~finished
         going_on = (reached & ~finished).nonzero().flatten()
@@ -192,7 +225,8 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
     return {
         "terrain": cfg.terrain, "terrain_seed": cfg.terrain_seed, "terrain_file": cfg.terrain_file,
         "seed": cfg.seed, "courses": n,
-        "waypoints": num_waypoints, "spacing_m": spacing_m, "phase_budget_per_leg_min": int(leg_budget.min()),
+        "waypoints": num_waypoints, "mean_waypoints": float(count.float().mean()), "waypoint_mode": waypoint_mode,
+        "spacing_m": spacing_m, "phase_budget_per_leg_min": int(leg_budget.min()),
         "phase_budget_per_leg_max": int(leg_budget.max()),
         "completed_rate": float(completed.float().mean()),
         "failures_by_section": failures, "endings": endings,
@@ -212,11 +246,12 @@ def format_course_report(result: dict, policy_path) -> str:
     from deepgait_warp.planner.evaluate import terrain_label
 
     lines = [f"planner courses on {terrain_label(result)}, seed {result['seed']}: "
-             f"{result['courses']} courses, {result['waypoints']} waypoints {result['spacing_m']} m apart, "
+             f"{result['courses']} courses, {result['mean_waypoints']:.1f} waypoints ({result['waypoint_mode']}, "
+             f"points {result['spacing_m']} m apart), "
              f"{result['phase_budget_per_leg_min']}-{result['phase_budget_per_leg_max']} phases per leg "
              f"(the sections' phases per metre); policy {policy_path}",
              f"completed: {100 * result['completed_rate']:.1f} %  (waypoints reached per course: "
-             f"{result['mean_waypoints_reached']:.1f} of {result['waypoints']})",
+             f"{result['mean_waypoints_reached']:.1f} of {result['mean_waypoints']:.1f})",
              "failures by section (the next section not yet crossed):"]
     for name, count in result["failures_by_section"].items():
         lines.append(f"  {name:<16} {count:>5}  ({100 * count / max(result['courses'], 1):.1f} %)")
