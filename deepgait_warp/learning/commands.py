@@ -14,7 +14,7 @@ def _export(args) -> int:
     if out.suffix != ".onnx":
         raise UserInputError(f"--out: {str(out)!r} must end in .onnx")
     err = export_onnx(args.checkpoint, out)
-    print(f"wrote {out} and {out.with_suffix('.json')} (onnxruntime vs torch: max diff {err:.2e} of the outputs' scale)")
+    print(f"wrote {out} and {out.with_suffix('.json')} (onnxruntime vs torch max abs diff {err:.2e})")
     return 0
 
 

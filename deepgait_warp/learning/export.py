@@ -36,28 +36,33 @@ def _export_module(actor: torch.nn.Module, path: Path) -> torch.nn.Module:
 
 
 def onnx_parity(onnx_path: str | Path, onnx_model: torch.nn.Module, batch: int = 64, seed: int = 0) -> float:
-    """Max abs difference between onnxruntime and torch on random observations, relative to the
-    outputs' scale (divided by max(1, max |output|)): random observations lie far outside the
-    normaliser's statistics, where a policy's means reach tens and float32 rounding alone differs
-    by more than 1e-5 absolute."""
+    """Max abs difference between onnxruntime and torch on random observations: the 1-D
+    observation drawn from the policy's own normaliser statistics (mean + std * N(0, 1)) where it
+    has one, everything else N(0, 1). Raw N(0, 1) observations lie tens of standard deviations
+    outside some normalised inputs, where a policy's means reach tens and float32 rounding alone
+    differs by more than 1e-5."""
     import onnxruntime as ort
 
     gen = torch.Generator().manual_seed(seed)
     dummy = onnx_model.get_dummy_inputs()
     inputs = [torch.randn(batch, *d.shape[1:], generator=gen) for d in dummy]
+    normalizer = getattr(onnx_model, "obs_normalizer", None)
+    names = list(onnx_model.input_names)
+    if normalizer is not None and hasattr(normalizer, "_mean") and "obs" in names:
+        k = names.index("obs")
+        inputs[k] = normalizer._mean + normalizer._std * inputs[k]
     with torch.no_grad():
         expected = onnx_model(*inputs).numpy()
     session = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
-    feeds = {name: x.numpy() for name, x in zip(onnx_model.input_names, inputs)}
+    feeds = {name: x.numpy() for name, x in zip(names, inputs)}
     got = session.run(None, feeds)[0]
-    return float(np.max(np.abs(got - expected)) / max(1.0, float(np.max(np.abs(expected)))))
+    return float(np.max(np.abs(got - expected)))
 
 
 def export_actor(actor: torch.nn.Module, out_path: str | Path, tolerance: float = 1e-5) -> float:
     """Export ``actor`` to ``out_path`` (atomically); returns the parity error.
 
-    Raises RuntimeError when onnxruntime disagrees with torch by more than ``tolerance`` (relative
-    to the outputs' scale, ``onnx_parity``):
+    Raises RuntimeError when onnxruntime disagrees with torch by more than ``tolerance``:
     a silently wrong export is worse than none.
     """
     out_path = Path(out_path)
@@ -65,7 +70,7 @@ def export_actor(actor: torch.nn.Module, out_path: str | Path, tolerance: float 
         onnx_model = _export_module(actor, tmp)
         err = onnx_parity(tmp, onnx_model)
         if err > tolerance:
-            raise RuntimeError(f"ONNX export disagrees with torch: max diff {err:.2e} of the outputs' scale > {tolerance:.0e}")
+            raise RuntimeError(f"ONNX export disagrees with torch: max abs diff {err:.2e} > {tolerance:.0e}")
     return err
 
 
