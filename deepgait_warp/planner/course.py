@@ -108,12 +108,9 @@ def course_waypoints(view, starts: torch.Tensor, axis: int, spacing_m: float, se
     new = torch.ones_like(nearest, dtype=torch.bool)
     new[:, 1:] = nearest[:, 1:] != nearest[:, :-1]
     count = new.sum(1)
-    slot = torch.cumsum(new.long(), 1) - 1                                   # (N,W) slot of each kept pose
-    packed = torch.empty_like(nearest)
-    packed.scatter_(1, torch.where(new, slot, torch.full_like(slot, points - 1)), nearest)
+    packed = nearest.gather(1, torch.argsort((~new).long(), dim=1, stable=True))  # kept ones first, in order
     kept = torch.arange(points)[None, :] < count[:, None]
-    last = nearest[:, -1:].expand_as(nearest)
-    packed = torch.where(kept, packed, last)
+    packed = torch.where(kept, packed, nearest[:, -1:].expand_as(nearest))
     return pool[packed], count
 
 
