@@ -77,6 +77,12 @@ def test_a_walk_gets_the_training_episodes_phases_per_metre():
     assert phases_for_walk(1.5, 50, (1.0, 2.0), 0.5) == 50
     assert phases_for_walk(2.4, 50, (1.0, 2.0), 0.5) == 80
     assert phases_for_walk(0.3, 50, (1.0, 2.0), 0.5) == 50   # never below the training budget
+    # a tensor of walks, the same rule element by element (float32 walks as the course measures them included)
+    walks = torch.tensor([[1.5, 2.4], [0.3, 3.0]], dtype=torch.float64)
+    assert phases_for_walk(walks, 50, (1.0, 2.0), 0.5).tolist() == [[50, 80], [50, 100]]
+    legs = torch.rand(6, 5, generator=torch.Generator().manual_seed(0)) * 4.0
+    assert phases_for_walk(legs, 50, (1.0, 2.0), 0.5).tolist() == [
+        [phases_for_walk(float(d), 50, (1.0, 2.0), 0.5) for d in row] for row in legs]
 
 
 def test_a_longer_leg_gets_its_lengths_phase_budget_beyond_the_envs_episode():

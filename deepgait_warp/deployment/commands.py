@@ -166,7 +166,7 @@ def cmd_table(args) -> int:
 
 def cmd_run(args) -> int:
     from deepgait_warp.deployment.evaluate import CONTROLLERS, PLANNERS, evaluate_deployment, format_table
-    from deepgait_warp.planner.commands import check_retry_arguments, checked_policy
+    from deepgait_warp.planner.commands import check_retry_arguments, checked_policy, retry_settings
     from deepgait_warp.io_utils import atomic_write_text
     from deepgait_warp.deployment.config import deployed_planner_path
     from deepgait_warp.planner.policy import load_planner_policy
@@ -225,9 +225,7 @@ def cmd_run(args) -> int:
     result["planner_policy"] = str(planner_path)
     result["payload_kg"] = args.payload_kg
     result["shank_scale"] = args.shank_scale
-    result["planner_retries"] = (None if args.retries == 0 else
-                                 {"retries": args.retries, "retry_noise": args.retry_noise, "lookahead": args.lookahead,
-                                  "lookahead_depth": args.lookahead_depth})
+    result["planner_retries"] = retry_settings(args)
     result["files"] = written
     table = format_table(result)
     if out_dir is not None:

@@ -95,6 +95,14 @@ def check_retry_arguments(args) -> None:
         raise UserInputError("--lookahead-depth: only with --lookahead L")
 
 
+def retry_settings(args) -> dict | None:
+    """The retry options as reported beside a result (None without --retries)."""
+    if args.retries == 0:
+        return None
+    return {"retries": args.retries, "retry_noise": args.retry_noise, "lookahead": args.lookahead,
+            "lookahead_depth": args.lookahead_depth}
+
+
 def checked_policy(args, policy):
     """``policy`` wrapped in its LP-checked retries where --retries asks for them (else itself)."""
     check_retry_arguments(args)
@@ -106,6 +114,7 @@ def checked_policy(args, policy):
 
 
 def register_eval(subparsers) -> None:
+    from deepgait_warp.planner.course import WAYPOINT_MODES
     from deepgait_warp.planner.evaluate import SECTION_EVAL_SEED
 
     p = subparsers.add_parser("planner", help="ESR, phases to goal, infeasible endings of a planner policy")
@@ -129,7 +138,7 @@ def register_eval(subparsers) -> None:
     p.add_argument("--spacing", type=float, default=None,
                    help="with --course: metres between waypoints (default 1.5)")
     p.add_argument("--plot", default=None, help="with --course: a bar chart of where the courses end (.png)")
-    p.add_argument("--waypoints", default=None, choices=("spaced", "landings"),
+    p.add_argument("--waypoints", default=None, choices=WAYPOINT_MODES,
                    help="with --course: standing poses nearest to points every --spacing (spaced, the default) or "
                         "only those on the landings (landings: the course as a chain of section crossings)")
     p.add_argument("--no-baselines", action="store_true", help="with --section/--sections/--course: the policy only")
@@ -258,7 +267,7 @@ def _cmd_eval_sections(args, section: str) -> int:
 
 
 def _cmd_eval_course(args) -> int:
-    from deepgait_warp.planner.course import (DEFAULT_SPACING_M, course_axis, format_course_report,
+    from deepgait_warp.planner.course import (DEFAULT_SPACING_M, WAYPOINT_MODES, course_axis, format_course_report,
                                               plot_course_failures, run_courses)
     from deepgait_warp.planner.evaluate import SECTION_EVAL_SEED
 
@@ -270,12 +279,11 @@ def _cmd_eval_course(args) -> int:
     with quiet_stdout(args.json):
         path, policy, cfg = _policy_and_config(args, args.episodes)
         cfg = dataclasses.replace(cfg, episode=dataclasses.replace(cfg.episode, start_region="start", goal_region=""))
-        mode = args.waypoints or "spaced"
+        mode = args.waypoints or WAYPOINT_MODES[0]
         result = run_courses(policy, cfg, spacing, waypoint_mode=mode)
         if args.retries > 0:  # the same courses, the policy's refused proposals retried
-            result["with_retries"] = run_courses(checked_policy(args, policy), cfg, spacing, waypoint_mode=mode) | {
-                "retries": args.retries, "retry_noise": args.retry_noise, "lookahead": args.lookahead,
-                "lookahead_depth": args.lookahead_depth}
+            result["with_retries"] = (run_courses(checked_policy(args, policy), cfg, spacing, waypoint_mode=mode)
+                                      | retry_settings(args))
         if not args.no_baselines:  # the same courses (same seed, starts and waypoints)
             from deepgait_warp.planner.baselines import baseline_env_config, baseline_policies
 

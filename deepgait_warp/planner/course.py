@@ -161,8 +161,7 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
     num_waypoints = waypoints.shape[1]
     ep = cfg.episode
     legs_m = torch.cat([env.phase.position[:, None, :2].cpu(), waypoints[..., :2].cpu()], 1).diff(dim=1).norm(dim=-1)
-    leg_budget = torch.tensor([[phases_for_walk(float(d), ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)
-                                for d in row] for row in legs_m], dtype=torch.long)  # (N,W)
+    leg_budget = phases_for_walk(legs_m, ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)  # (N,W)
     leg_phases = torch.zeros(n, dtype=torch.long)  # phases on the current leg
     reached_count = torch.zeros(n, dtype=torch.long, device=env.device)
     env.continue_from(torch.arange(n, device=env.device), None, waypoints[:, 0])

@@ -193,10 +193,14 @@ def select_sections(terrain, choice: str) -> list[Section]:
     return [table[choice]]
 
 
-def phases_for_walk(walk_m: float, max_phases: int, goal_distance_range_m, success_radius_m: float) -> int:
+def phases_for_walk(walk_m, max_phases: int, goal_distance_range_m, success_radius_m: float):
     """Phases allowed for a walk of ``walk_m``: the training episodes' allowance per metre to walk
-    (``max_phases`` for the longest training goal, less the success radius), never below ``max_phases``."""
+    (``max_phases`` for the longest training goal, less the success radius), never below ``max_phases``.
+    ``walk_m`` a float (an int back) or a tensor of walks (a long tensor back)."""
     train_walk_m = max(goal_distance_range_m[1] - success_radius_m, 0.1)
+    if isinstance(walk_m, torch.Tensor):
+        # in float64, as the scalar rule computes
+        return torch.ceil(max_phases * walk_m.double() / train_walk_m).long().clamp_min(max_phases)
     return max(max_phases, math.ceil(max_phases * walk_m / train_walk_m))
 
 
