@@ -3,7 +3,8 @@
 
     python scripts/clone_crawl.py --init CHECKPOINT.pt --out CLONED.pt [--teacher heightmap|search|search_nearest]
         [--sections stairs_up,stairs_down,bridge] [--keep usual,SECTION,...] [--envs 256] [--steps 120]
-        [--epochs 30] [--dagger 0] [--seed 0] [--std 0.1]
+        [--epochs 30] [--dagger 0] [--seed 0] [--std 0.1] [--courses 0 [--course-waypoints spaced|landings] [--course-sections gaps,...] [--course-repeat 1]
+        [--retries K [--retry-noise S] [--lookahead L [--lookahead-depth D]]]]
 
 Teachers (planner/baselines.py, planner/search.py):
 
@@ -26,7 +27,17 @@ teacher's one-hot choice, so their argmax is the teacher's). ``--keep`` names se
 clone keeps what it already does well there and learns the teacher where it does not. ``--dagger K`` then runs K rounds
 of DAgger: the clone drives (its deterministic actions), the teacher labels the states the clone
 reaches, the pairs are added and the actor refitted, so it learns to recover from its own
-mistakes rather than only to follow the teacher's path. The observation normaliser is kept as
+mistakes rather than only to follow the teacher's path. ``--courses N`` adds N whole courses per round (``planner/course.py``: from the
+start region through waypoints to the goal region, each leg with its phase budget), driven like
+the sections' episodes and labelled by the teacher at every phase of a course still under way: a
+course asks for what a section episode does not, goals close beyond an obstacle (a waypoint on
+the ledge past the next gap) and legs that begin where the last one ended. ``--course-sections`` keeps only the phases on the
+named sections' stretches of the course (from their episodes' farthest start to their farthest
+goal), where the teacher is the one to learn from; ``--course-repeat K`` counts each course pair K
+times in the fit (a course leaves fewer pairs there than a section collection); with ``--retries``
+(and the eval command's other retry options) the actor drives every round's courses with its
+LP-checked retries (the first round's with the --init weights), as it is evaluated on them, so the
+teacher labels the states it reaches that way. The observation normaliser is kept as
 it is. The output is an actor-only checkpoint like a shipped policy: ``deepgait train planner
 --init-from CLONED.pt`` starts PPO from it with a fresh critic and optimiser. Its action noise
 (the Gaussian's standard deviation, one per action number) is set to ``--std``. Training seeds
@@ -53,6 +64,7 @@ from deepgait_warp.planner.actions import decoding_differences_beyond_foot_steps
 from deepgait_warp.planner.baselines import HeightmapCrawl
 from deepgait_warp.planner.config import load_env_terrain
 from deepgait_warp.planner.env import PlannerEnv
+from deepgait_warp.planner.commands import add_retry_arguments, check_retry_arguments, checked_policy, retry_settings
 from deepgait_warp.planner.evaluate import env_config_for
 from deepgait_warp.planner.search import SearchCrawl, search_env_config
 from deepgait_warp.planner.sections import select_sections, with_phase_budget
@@ -116,6 +128,69 @@ def collect(cfg, view, section, steps: int, teacher, student=None, prefer=None) 
     return torch.cat(observations), torch.cat(actions), succeeded / ended if ended else float("nan")
 
 
+class CourseLabeller:
+    """The policy ``run_courses`` drives: it labels each phase of the courses still under way with
+    the teacher (bound to the course env) and acts as ``driver`` (the teacher itself where None).
+    ``stretches`` ((axis, from_m, to_m), ...; None: the whole course): only phases whose base lies
+    within one of them along its axis are kept."""
+
+    def __init__(self, teacher, driver=None, prefer=None, stretches=None):
+        self.teacher, self.driver, self.prefer, self.stretches = teacher, driver, prefer, stretches
+        self.observations, self.actions = [], []
+        self.active = None
+
+    def bind(self, env):
+        self.env = env
+        self.label = make_teacher(self.teacher, env, self.prefer)
+        bind = getattr(self.driver, "bind", None)
+        if bind is not None:  # a driver with LP-checked retries plans against the same env
+            bind(env)
+        return self
+
+    def on_phase(self, obs, active) -> None:
+        self.active = active
+
+    def __call__(self, obs) -> torch.Tensor:
+        action = self.label(obs)
+        keep = self.active.clone()
+        if self.stretches is not None:
+            position = self.env.phase.position
+            within = torch.zeros_like(keep)
+            for axis, lo, hi in self.stretches:
+                within |= (position[:, axis] >= lo) & (position[:, axis] <= hi)
+            keep &= within
+        rows = keep.nonzero().flatten()
+        self.observations.append(obs[rows].clone())
+        self.actions.append(action[rows].clone())
+        return action if self.driver is None else self.driver(obs)
+
+
+@torch.no_grad()
+def section_stretches(sections) -> list[tuple[int, float, float]]:
+    """(axis, from_m, to_m) of each crossing of ``sections``: from its episodes' farthest start
+    before the entry edge to their farthest goal past the exit edge."""
+    out = []
+    for section in sections:
+        for c in section.crossings:
+            first, last = sorted((c.entry_m, c.exit_m))
+            out.append((c.axis, first - section.approach_m[1], last + section.beyond_m[1]))
+    return out
+
+
+def collect_courses(cfg, view, courses: int, teacher, student=None, prefer=None,
+                    waypoint_mode: str = "spaced", stretches=None) -> tuple[TensorDict, torch.Tensor, float]:
+    """(observations, teacher actions, share of courses completed) over ``courses`` whole courses
+    of ``cfg``'s terrain, driven by ``student`` (the teacher where None); ``stretches``: only the
+    phases there are labelled (``CourseLabeller``)."""
+    from deepgait_warp.planner.course import run_courses
+
+    course_cfg = dataclasses.replace(cfg, num_envs=courses, episode=dataclasses.replace(
+        cfg.episode, start_region="start", goal_region=""))
+    labeller = CourseLabeller(teacher, student, prefer, stretches)
+    result = run_courses(labeller, course_cfg, view=view, waypoint_mode=waypoint_mode, on_phase=labeller.on_phase)
+    return torch.cat(labeller.observations), torch.cat(labeller.actions), result["completed_rate"]
+
+
 def fit(actor, obs, target, epochs: int, t0: float, label: str) -> None:
     actor.train()
     optimiser = torch.optim.Adam(actor.parameters(), lr=1e-3)
@@ -151,6 +226,16 @@ def main() -> int:
     parser.add_argument("--dagger", type=int_at_least(0), default=0, help="DAgger rounds after the first fit (default 0)")
     parser.add_argument("--seed", type=int_at_least(0), default=0)
     parser.add_argument("--std", type=float, default=0.1, help="action noise of the cloned actor for PPO (default 0.1)")
+    parser.add_argument("--courses", type=int_at_least(0), default=0,
+                        help="whole courses per round, labelled by the teacher (course terrains only; default 0)")
+    parser.add_argument("--course-waypoints", default="spaced",
+                        help="with --courses: the courses' waypoints, spaced or landings (planner/course.py)")
+    parser.add_argument("--course-repeat", type=int_at_least(1), default=1,
+                        help="with --courses: each course pair counts this many times in the fit (default 1)")
+    add_retry_arguments(parser, "with --courses: the actor drives every round's courses")
+    parser.add_argument("--course-sections", default="",
+                        help="with --courses: label only the phases on these sections' stretches of the course "
+                             "(comma-separated; default: the whole course)")
     args = parser.parse_args()
     if args.seed == 7:
         parser.error("--seed: 7 is the held-out evaluation seed; expected another")
@@ -161,6 +246,12 @@ def main() -> int:
     if not args.out.endswith(".pt"):
         parser.error(f"--out: {args.out!r} must end in .pt")
     try:
+        if args.courses:
+            from deepgait_warp.planner.course import WAYPOINT_MODES
+
+            if args.course_waypoints not in WAYPOINT_MODES:
+                raise UserInputError(f"--course-waypoints: {args.course_waypoints!r} is not allowed; expected one of "
+                                     f"{', '.join(WAYPOINT_MODES)}")
         state = load_checkpoint(args.init)
         if state["meta"].get("kind") != "planner":
             raise UserInputError(f"--init: {args.init!r} is a {state['meta'].get('kind')!r} checkpoint; expected a planner one")
@@ -168,12 +259,25 @@ def main() -> int:
         terrain = load_env_terrain(env_config_for(state["meta"], env_table_of(state["meta"], "planner")["terrain"], 1, 0))
         for name in section_names:
             select_sections(terrain, name)
+        course_section_names = [s.strip() for s in args.course_sections.split(",") if s.strip()]
+        if (course_section_names or args.course_repeat != 1 or args.retries) and not args.courses:
+            raise UserInputError("--course-sections/--course-repeat/--retries: only with --courses")
+        check_retry_arguments(args)
+        course_stretches = (section_stretches([c for name in course_section_names for c in select_sections(terrain, name)])
+                            if course_section_names else None)
         keep = {s.strip() for s in args.keep.split(",") if s.strip()}
         for name in keep - {"usual"}:
             if name not in section_names:
                 raise UserInputError(f"--keep: {name!r} is not one of --sections ({args.sections}) or 'usual'")
         meta = state["meta"]
         terrain_name = env_table_of(meta, "planner")["terrain"]
+        if args.courses:
+            from deepgait_warp.planner.course import course_axis
+
+            try:
+                course_axis(terrain_name)
+            except UserInputError as exc:  # the eval command's flag is --course, this script's --courses
+                raise UserInputError(str(exc).replace("--course:", "--courses:", 1)) from None
         own = env_config_for(meta, terrain_name, args.envs, args.seed)
         base = teacher_env_config(args.teacher, own)
         differing = decoding_differences_beyond_foot_steps(own.action, base.action)
@@ -216,13 +320,32 @@ def main() -> int:
             ended = "no episode ended" if math.isnan(esr) else f"{100 * esr:.1f} % of ended episodes at the goal"
             print(f"round {round_index}: {name} episodes labelled by {'--init' if name in keep else args.teacher}: "
                   f"{len(target)} pairs, {driver} drove, {ended} ({time.perf_counter() - t0:.0f} s)", flush=True)
+        if args.courses:
+            prefer = (student if student is not None else init_actor) if args.teacher == "search_nearest" else None
+            course_seed = args.seed + 1000 * len(episodes) + 100 * round_index
+            # with retries the actor drives every round's courses as it is evaluated, the first
+            # round's included (the --init weights then): the states a checked clone reaches
+            driver = checked_policy(args, actor) if args.retries else student
+            obs, target, done = collect_courses(dataclasses.replace(base, seed=course_seed), view, args.courses,
+                                                args.teacher, driver, prefer, args.course_waypoints,
+                                                course_stretches)
+            obs_parts.extend([obs] * args.course_repeat)
+            target_parts.extend([target.clamp(-1.0, 1.0)] * args.course_repeat)
+            where = f" on {args.course_sections}" if course_stretches else ""
+            print(f"round {round_index}: {args.courses} courses ({args.course_waypoints}) labelled by {args.teacher}{where}: "
+                  f"{len(target)} pairs, {'clone with retries' if args.retries else 'labeller' if student is None else 'clone'} "
+                  f"drove, {100 * done:.1f} % "
+                  f"completed ({time.perf_counter() - t0:.0f} s)", flush=True)
         fit(actor, torch.cat(obs_parts), torch.cat(target_parts), args.epochs, t0, f"round {round_index}")
     n = sum(len(t) for t in target_parts)
     with torch.no_grad():
         log_std = dict(actor.named_parameters())["distribution.log_std_param"]
         log_std.fill_(float(torch.log(torch.tensor(args.std))))
     cloned_meta = dict(meta, cloned_from=f"{args.teacher} crawl", clone_sections=args.sections, clone_seed=args.seed,
-                       clone_std=args.std, clone_pairs=n, clone_dagger_rounds=args.dagger, clone_keep=args.keep, init_from=str(args.init))
+                       clone_std=args.std, clone_pairs=n, clone_dagger_rounds=args.dagger, clone_keep=args.keep, clone_courses=args.courses,
+                       clone_course_waypoints=args.course_waypoints if args.courses else None,
+                       clone_course_sections=args.course_sections, clone_course_repeat=args.course_repeat,
+                       clone_course_driver_retries=retry_settings(args), init_from=str(args.init))
     settings = dict(meta.get("env_config") or {})
     planner_table = dict(env_table_of(meta, "planner"), action=to_dict(base.action))
     cloned_meta["env_config"] = dict(settings, planner=planner_table) if isinstance(settings.get("planner"), dict) else planner_table

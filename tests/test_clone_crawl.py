@@ -161,3 +161,68 @@ def test_the_clone_diagnosis_reports_agreement_and_endings(tmp_path):
                          capture_output=True, text=True)
     lines = [l for l in bad.stderr.splitlines() if "error" in l]
     assert bad.returncode == 2 and len(lines) == 1 and "unknown section 'moat'" in lines[0], bad.stderr[-300:]
+
+
+def test_course_labels_cover_every_phase_of_the_courses_under_way_and_no_other():
+    from deepgait_warp.learning.checkpoint import load_checkpoint
+    from deepgait_warp.planner.course import run_courses
+    from deepgait_warp.planner.evaluate import env_config_for
+
+    import dataclasses
+
+    clone = load_script()
+    state = load_checkpoint(PLANNER)
+    cfg = env_config_for(state["meta"], "temple_ascent", 3, 3)
+    cfg = dataclasses.replace(cfg, episode=dataclasses.replace(cfg.episode, start_region="start", goal_region=""))
+    labeller = clone.CourseLabeller("heightmap")
+    result = run_courses(labeller, cfg, on_phase=labeller.on_phase)
+    labelled = sum(len(a) for a in labeller.actions)
+    assert labelled == sum(r["phases"] for r in result["records"]) > 0
+    # the last phases ran with fewer courses under way than there are envs: their rows were left out
+    assert min(len(a) for a in labeller.actions) < 3
+
+
+def test_the_clone_script_refuses_courses_on_a_terrain_without_one(tmp_path):
+    out = tmp_path / "clone.pt"
+    for argv, message in ((["--init", str(PLANNER.with_name("planner_flat_world.pt")), "--sections", "flat",
+                            "--courses", "2"], "--courses: 'flat_world' has no course"),
+                          (["--init", str(PLANNER), "--sections", "gaps", "--courses", "2", "--course-waypoints", "all"],
+                           "--course-waypoints: 'all' is not allowed"),
+                          (["--init", str(PLANNER), "--sections", "gaps", "--course-repeat", "3"],
+                           "only with --courses")):
+        run = subprocess.run([sys.executable, str(SCRIPT), *argv, "--out", str(out)], capture_output=True, text=True)
+        lines = [l for l in run.stderr.splitlines() if "error" in l]
+        assert run.returncode == 2 and len(lines) == 1 and message in lines[0], (argv, run.stderr[-300:])
+    assert not out.exists()
+
+
+def test_a_course_driver_with_retries_is_bound_to_the_course_env_and_drives_it():
+    from deepgait_warp.learning.checkpoint import load_checkpoint
+    from deepgait_warp.planner.course import run_courses
+    from deepgait_warp.planner.evaluate import env_config_for
+
+    import dataclasses
+
+    class StandStill:
+        """A driver that needs its env, as a checked planner does: zero actions once bound."""
+
+        env = None
+
+        def bind(self, env):
+            self.env = env
+
+        def __call__(self, obs):
+            return torch.zeros(self.env.num_envs, self.env.num_actions)
+
+    clone = load_script()
+    state = load_checkpoint(PLANNER)
+    cfg = env_config_for(state["meta"], "temple_ascent", 2, 3)
+    cfg = dataclasses.replace(cfg, episode=dataclasses.replace(cfg.episode, start_region="start", goal_region=""))
+    driver = StandStill()
+    labeller = clone.CourseLabeller("heightmap", driver)
+    result = run_courses(labeller, cfg, on_phase=labeller.on_phase)
+    assert driver.env is labeller.env is not None
+    # standing still reaches no waypoint: the driver drove, not the crawl that labelled
+    assert result["mean_waypoints_reached"] == 0.0 and result["endings"] == {"time out": 2}
+    labels = torch.cat(labeller.actions)
+    assert len(labels) == sum(r["phases"] for r in result["records"]) and bool((labels != 0).any())

@@ -37,6 +37,23 @@ def test_waypoints_are_standing_poses_from_the_start_to_the_goal_region(temple_v
     assert ((wp[:, :, 1] - starts[:, None, 1]).abs().median() < 0.2)
 
 
+def test_waypoints_walk_onto_a_narrow_section_along_its_middle(temple_view):
+    # starts far to either side of the bridge (|y| <= 0.35 m): its approach, the bridge and the
+    # landing past it are walked from the bridge's line; the stairs and gaps from the start's own
+    (bridge,) = temple_view.regions["bridge"]
+    x0, y0, x1, y1 = bridge
+    starts = torch.tensor([[1.5, 1.2, 0.0], [1.5, -1.0, 0.0]])
+    for mode in ("spaced", "landings"):
+        wp, count = course_waypoints(temple_view, starts, axis=0, spacing_m=1.5, seed=7, mode=mode)
+        for i in range(2):
+            kept = wp[i, :int(count[i])]
+            around = (kept[:, 0] >= x0 - 0.5) & (kept[:, 0] <= x1 + 0.5)
+            assert int(around.sum()) >= 2, (mode, kept[:, :2])
+            assert bool((kept[around, 1].abs() <= 0.35).all()), (mode, kept[around, :2])
+            before = kept[:, 0] < 9.0  # stairs up and the gap field
+            assert bool(((kept[before, 1] - starts[i, 1]).abs() < 0.4).all()), (mode, kept[before, :2])
+
+
 def test_landing_waypoints_chain_the_section_crossings(temple_view):
     from deepgait_warp.planner.sections import LANDING_REGIONS
 
@@ -145,7 +162,7 @@ def test_courses_cli_reports_every_course_and_draws_where_they_end(tmp_path, cap
     assert result["failures_by_section"]["stairs_up"] <= 1
     assert out.is_file() and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # the baselines walk the same courses: same starts, same waypoints
-    assert set(result["baselines"]) == {"zero actions", "scripted crawl", "heightmap crawl"}
+    assert set(result["baselines"]) == {"zero actions", "scripted crawl", "heightmap crawl"}  # no search unless asked
     zero = result["baselines"]["zero actions"]
     assert zero["completed_rate"] == 0.0 and zero["waypoints"] == result["waypoints"]
     assert zero["endings"] == {"time out": 4}  # standing still reaches no waypoint

@@ -2,6 +2,7 @@
 phase ahead, lifts another leg where the crawl's is stuck, and crosses Temple-Ascent's gaps."""
 
 import dataclasses
+import json
 
 import pytest
 import torch
@@ -13,7 +14,8 @@ from deepgait_warp.planner.baselines import HeightmapCrawl, baseline_env_config
 from deepgait_warp.planner.config import default_config, load_env_terrain
 from deepgait_warp.planner.env import PlannerEnv
 from deepgait_warp.planner.evaluate import SECTION_EVAL_SEED, evaluate_policy
-from deepgait_warp.planner.search import SEARCH_MIN_GAIN_M, SEARCH_STEP_X_RANGE_M, SearchCrawl, search_baseline, search_env_config
+from deepgait_warp.planner.search import (SEARCH_MIN_GAIN_M, SEARCH_NAME, SEARCH_STEP_X_RANGE_M, SearchCrawl, search_baseline,
+                                          search_env_config)
 from deepgait_warp.planner.sections import select_sections, with_phase_budget
 from deepgait_warp.planner.terrain_view import TerrainView
 from deepgait_warp.robot.anymal_b import LEG_NAMES
@@ -292,8 +294,11 @@ def test_the_search_env_differs_only_in_its_step_range_and_draws_the_same_episod
 
 
 def test_the_search_baseline_flag_is_refused_where_it_has_no_table(capsys):
-    assert main(["eval", "planner", "--terrain", "temple_ascent", "--course", "--search-baseline"]) == 2
-    assert "--search-baseline: only with --section or --sections" in capsys.readouterr().err
+    assert main(["eval", "planner", "--terrain", "temple_ascent", "--search-baseline"]) == 2
+    assert "--search-baseline: only with --section, --sections or --course" in capsys.readouterr().err
+    assert main(["eval", "planner", "--terrain", "temple_ascent", "--course", "--search-baseline",
+                 "--no-baselines"]) == 2
+    assert "not with --no-baselines" in capsys.readouterr().err
     assert main(["eval", "planner", "--terrain", "temple_ascent", "--section", "gaps", "--search-baseline",
                  "--no-baselines"]) == 2
     assert "not with --no-baselines" in capsys.readouterr().err
@@ -306,6 +311,18 @@ def _held_out_section(name: str, episodes: int = 12):
     view = TerrainView(load_env_terrain(cfg))
     (section,) = select_sections(view.terrain, name)
     return with_phase_budget(cfg, section), view, section
+
+
+@pytest.mark.slow
+def test_the_search_crawl_walks_the_same_courses_as_the_policy(capsys):
+    assert main(["eval", "planner", "--terrain", "temple_ascent", "--course", "--episodes", "2",
+                 "--search-baseline", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    search = result["baselines"][SEARCH_NAME]
+    assert search["courses"] == 2 and search["waypoints"] == result["waypoints"]
+    assert search["mean_waypoints"] == result["mean_waypoints"]
+    # it climbs the stairs, where the scripted crawl is refused at the first riser
+    assert search["mean_waypoints_reached"] > result["baselines"]["scripted crawl"]["mean_waypoints_reached"]
 
 
 @pytest.mark.slow

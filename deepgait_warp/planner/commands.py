@@ -143,7 +143,7 @@ def register_eval(subparsers) -> None:
                         "only those on the landings (landings: the course as a chain of section crossings)")
     p.add_argument("--no-baselines", action="store_true", help="with --section/--sections/--course: the policy only")
     p.add_argument("--search-baseline", action="store_true",
-                   help="with --section/--sections: the LP-search crawl too (planner/search.py; 120-320 LP "
+                   help="with --section/--sections/--course: the LP-search crawl too (planner/search.py; 120-320 LP "
                         "checks per environment and phase, 100-300 times the heightmap crawl's time)")
     add_retry_arguments(p, "with --section/--sections/--course: also the policy")
     p.add_argument("--feasibility", choices=("lp", "static"), default="lp",
@@ -223,8 +223,8 @@ def cmd_eval(args) -> int:
 
     if (args.spacing is not None or args.plot is not None or args.waypoints is not None) and not args.course:
         raise UserInputError("--spacing/--plot/--waypoints: only with --course")
-    if args.search_baseline and args.section is None and args.sections is None:
-        raise UserInputError("--search-baseline: only with --section or --sections")
+    if args.search_baseline and args.section is None and args.sections is None and not args.course:
+        raise UserInputError("--search-baseline: only with --section, --sections or --course")
     if args.search_baseline and args.no_baselines:
         raise UserInputError("--search-baseline: not with --no-baselines; expected one of the two")
     if args.retries > 0 and args.section is None and args.sections is None and not args.course:
@@ -290,6 +290,11 @@ def _cmd_eval_course(args) -> int:
             baseline_cfg = baseline_env_config(cfg)
             result["baselines"] = {name: run_courses(base, baseline_cfg, spacing, waypoint_mode=mode) for name, base in
                                    baseline_policies(cfg.action, cfg.episode.max_phases, cfg.episode.gap_depth_m).items()}
+            if args.search_baseline:
+                from deepgait_warp.planner.search import SEARCH_NAME, search_baseline
+
+                search, search_cfg = search_baseline(cfg, cfg.episode.max_phases)
+                result["baselines"][SEARCH_NAME] = run_courses(search, search_cfg, spacing, waypoint_mode=mode)
     result["policy"] = str(path)
     if args.plot is not None:
         plot_course_failures(result, args.plot)

@@ -6,7 +6,8 @@ The start faces along the axis within the episodes' attitude bounds (``CourseSam
 heading training draws around the direction to its goal), not towards a random nearby goal.
 Each robot's waypoints are the standing poses (``Terrain.sample_standing_poses``) nearest to
 evenly spaced points (at most ``spacing_m`` apart) from its start along the axis, on the start's
-line across it, so every waypoint is a place the robot can stand; the last one lies at the middle of the goal region. ``spacing_m``
+line across it (moved into the lateral span of a section narrower than the course, the bridge,
+from one leg before it to past it), so every waypoint is a place the robot can stand; the last one lies at the middle of the goal region. ``spacing_m``
 (1.5 m) lies within the goal distances the planners train on (1-2 m); where no pose stands near
 a point (Temple-Ascent's gap field has none between its gaps) the nearest one may lie up to
 ~0.9 m off it, so two waypoints can be up to ~2.4 m apart there. With ``--waypoints landings``
@@ -103,6 +104,7 @@ def course_waypoints(view, starts: torch.Tensor, axis: int, spacing_m: float, se
     fraction = torch.arange(1, points + 1, dtype=torch.float32) / points  # (W,)
     targets = starts[:, None, :2].float().repeat(1, points, 1)
     targets[..., axis] = start_along[:, None] + (end - start_along)[:, None] * fraction
+    _align_with_narrow_sections(targets, view.terrain, axis, spacing_m)
     nearest = torch.cdist(targets.reshape(-1, 2), pool[:, :2]).argmin(1).reshape(starts.shape[0], points)
     # drop a pose repeated by the next point, keep the order: the kept ones first, the last one after
     new = torch.ones_like(nearest, dtype=torch.bool)
@@ -112,6 +114,30 @@ def course_waypoints(view, starts: torch.Tensor, axis: int, spacing_m: float, se
     kept = torch.arange(points)[None, :] < count[:, None]
     packed = torch.where(kept, packed, nearest[:, -1:].expand_as(nearest))
     return pool[packed], count
+
+
+def _align_with_narrow_sections(targets: torch.Tensor, terrain, axis: int, spacing_m: float) -> None:
+    """Moves target points (N,W,2) across the course into each crossing's lateral span (less the
+    section episodes' ``LATERAL_MARGIN_M``) from one leg before its approach to its goal distance
+    past its exit: a section narrower than the course (Temple-Ascent's bridge) is walked onto along
+    its middle, as its section episodes start, not from a line beside it. Points over another
+    section stay where they are."""
+    from deepgait_warp.planner.sections import LATERAL_MARGIN_M, course_sections
+
+    across = 1 - axis
+    along = targets[..., axis].clone()
+    crossings = [(section, c) for section in course_sections(terrain, "xy"[axis]) for c in section.crossings
+                 if c.axis == axis]
+    for section, c in crossings:
+        first, last = sorted((c.entry_m, c.exit_m))
+        near = (along >= first - section.approach_m[1] - spacing_m) & (along <= last + section.beyond_m[1])
+        for _, other in crossings:  # points over another section keep their line
+            if other is not c:
+                near &= ~((along >= min(other.entry_m, other.exit_m)) & (along <= max(other.entry_m, other.exit_m)))
+        lo, hi = c.lateral_m[0] + LATERAL_MARGIN_M, c.lateral_m[1] - LATERAL_MARGIN_M
+        if lo > hi:
+            lo = hi = 0.5 * (c.lateral_m[0] + c.lateral_m[1])
+        targets[..., across] = torch.where(near, targets[..., across].clamp(lo, hi), targets[..., across])
 
 
 class CourseSampler(EpisodeSampler):
@@ -141,9 +167,11 @@ def failure_section(sections, along_m: float, axis: int) -> str:
 
 @torch.no_grad()
 def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACING_M, view=None,
-                waypoint_mode: str = "spaced") -> dict:
+                waypoint_mode: str = "spaced", on_phase=None) -> dict:
     """``cfg.num_envs`` courses of ``policy`` (deterministic actions) from the start region; returns
-    the share completed, the failures per section and per ending, and each course's record."""
+    the share completed, the failures per section and per ending, and each course's record.
+    ``on_phase(obs, active)``, where given, sees every phase's observations before the policy acts,
+    with the mask of the courses still under way (a cloning script records their labels)."""
     from deepgait_warp.planner.env import PlannerEnv
     from deepgait_warp.planner.evaluate import bind_policy
     from deepgait_warp.planner.sections import course_sections, phases_for_walk
@@ -186,6 +214,8 @@ def run_courses(policy, cfg: PlannerEnvConfig, spacing_m: float = DEFAULT_SPACIN
             obs = env.get_observations()
         before = env.phase.position[:, axis].clone()
         before_xy = env.phase.position[:, :2].clone()
+        if on_phase is not None:
+            on_phase(obs, active)
         obs, _, dones, _ = env.step(policy(obs))
         info = env.last_info
         phases += active.long().cpu()
