@@ -165,7 +165,6 @@ class CourseLabeller:
         return action if self.driver is None else self.driver(obs)
 
 
-@torch.no_grad()
 def section_stretches(sections) -> list[tuple[int, float, float]]:
     """(axis, from_m, to_m) of each crossing of ``sections``: from its episodes' farthest start
     before the entry edge to their farthest goal past the exit edge."""
@@ -177,6 +176,7 @@ def section_stretches(sections) -> list[tuple[int, float, float]]:
     return out
 
 
+@torch.no_grad()
 def collect_courses(cfg, view, courses: int, teacher, student=None, prefer=None,
                     waypoint_mode: str = "spaced", stretches=None) -> tuple[TensorDict, torch.Tensor, float]:
     """(observations, teacher actions, share of courses completed) over ``courses`` whole courses
