@@ -168,12 +168,7 @@ class CourseLabeller:
 def section_stretches(sections) -> list[tuple[int, float, float]]:
     """(axis, from_m, to_m) of each crossing of ``sections``: from its episodes' farthest start
     before the entry edge to their farthest goal past the exit edge."""
-    out = []
-    for section in sections:
-        for c in section.crossings:
-            first, last = sorted((c.entry_m, c.exit_m))
-            out.append((c.axis, first - section.approach_m[1], last + section.beyond_m[1]))
-    return out
+    return [(c.axis, *section.episode_span_m(c)) for section in sections for c in section.crossings]
 
 
 @torch.no_grad()

@@ -375,3 +375,19 @@ def test_every_section_gets_its_own_phase_budget():
                                feasibility="static")
     assert {r["section"]: r["phase_budget"] for r in result["rows"]} == expected
     assert max(expected.values()) < 200
+
+
+def test_an_episode_span_runs_from_the_farthest_start_to_the_farthest_goal_either_way():
+    from deepgait_warp.planner.sections import APPROACH_M, BEYOND_M, Crossing, Section
+
+    forward = Crossing(axis=0, direction=+1, entry_m=2.0, exit_m=3.0, lateral_m=(-0.35, 0.35))
+    backward = Crossing(axis=0, direction=-1, entry_m=3.0, exit_m=2.0, lateral_m=(-2.0, 2.0))
+    section = Section("s", "r", (forward, backward))
+    assert section.episode_span_m(forward) == pytest.approx((2.0 - APPROACH_M[1], 3.0 + BEYOND_M[1]))
+    assert section.episode_span_m(backward) == pytest.approx((2.0 - BEYOND_M[1], 3.0 + APPROACH_M[1]))
+    # less the side margins (the bridge: 5 cm either side of its middle); a strip narrower than the
+    # two margins: its middle line
+    assert forward.episode_lateral_m == pytest.approx((-0.05, 0.05))
+    assert backward.episode_lateral_m == pytest.approx((-1.7, 1.7))
+    narrow = Crossing(axis=1, direction=+1, entry_m=0.0, exit_m=1.0, lateral_m=(0.75, 1.25))
+    assert narrow.episode_lateral_m == (1.0, 1.0)

@@ -117,27 +117,29 @@ def course_waypoints(view, starts: torch.Tensor, axis: int, spacing_m: float, se
 
 
 def _align_with_narrow_sections(targets: torch.Tensor, terrain, axis: int, spacing_m: float) -> None:
-    """Moves target points (N,W,2) across the course into each crossing's lateral span (less the
-    section episodes' ``LATERAL_MARGIN_M``) from one leg before its approach to its goal distance
-    past its exit: a section narrower than the course (Temple-Ascent's bridge) is walked onto along
-    its middle, as its section episodes start, not from a line beside it. Points over another
-    section stay where they are."""
-    from deepgait_warp.planner.sections import LATERAL_MARGIN_M, course_sections
+    """Moves target points (N,W,2) across the course into each crossing's ``episode_lateral_m``
+    from one spacing before its episodes' span (``Section.episode_span_m``) to its end: a section
+    narrower than the course (Temple-Ascent's bridge) is walked onto along its middle, as its
+    section episodes start, not from a line beside it. Points over another section stay where they
+    are."""
+    from deepgait_warp.planner.sections import course_sections
 
     across = 1 - axis
     along = targets[..., axis].clone()
     crossings = [(section, c) for section in course_sections(terrain, "xy"[axis]) for c in section.crossings
                  if c.axis == axis]
     for section, c in crossings:
-        first, last = sorted((c.entry_m, c.exit_m))
-        near = (along >= first - section.approach_m[1] - spacing_m) & (along <= last + section.beyond_m[1])
+        lo, hi = section.episode_span_m(c)
+        if c.direction > 0:
+            lo -= spacing_m
+        else:
+            hi += spacing_m
+        near = (along >= lo) & (along <= hi)
         for _, other in crossings:  # points over another section keep their line
             if other is not c:
                 near &= ~((along >= min(other.entry_m, other.exit_m)) & (along <= max(other.entry_m, other.exit_m)))
-        lo, hi = c.lateral_m[0] + LATERAL_MARGIN_M, c.lateral_m[1] - LATERAL_MARGIN_M
-        if lo > hi:
-            lo = hi = 0.5 * (c.lateral_m[0] + c.lateral_m[1])
-        targets[..., across] = torch.where(near, targets[..., across].clamp(lo, hi), targets[..., across])
+        side_lo, side_hi = c.episode_lateral_m
+        targets[..., across] = torch.where(near, targets[..., across].clamp(side_lo, side_hi), targets[..., across])
 
 
 class CourseSampler(EpisodeSampler):

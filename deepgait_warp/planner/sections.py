@@ -68,6 +68,15 @@ class Crossing:
     def length_m(self) -> float:
         return abs(self.exit_m - self.entry_m)
 
+    @property
+    def episode_lateral_m(self) -> tuple[float, float]:
+        """Span across the axis (m) where its episodes start and end: ``lateral_m`` less
+        ``LATERAL_MARGIN_M`` each side; for a strip narrower than that (a bridge), its middle line."""
+        lo, hi = self.lateral_m[0] + LATERAL_MARGIN_M, self.lateral_m[1] - LATERAL_MARGIN_M
+        if hi <= lo:
+            lo = hi = 0.5 * (self.lateral_m[0] + self.lateral_m[1])
+        return lo, hi
+
 
 @dataclass(frozen=True)
 class Section:
@@ -76,6 +85,13 @@ class Section:
     crossings: tuple[Crossing, ...]
     approach_m: tuple[float, float] = APPROACH_M
     beyond_m: tuple[float, float] = BEYOND_M
+
+    def episode_span_m(self, c: Crossing) -> tuple[float, float]:
+        """(from, to) along ``c``'s axis (m, from < to) from its episodes' farthest start before the
+        entry edge to their farthest goal past the exit edge."""
+        start = c.entry_m - c.direction * self.approach_m[1]
+        goal = c.exit_m + c.direction * self.beyond_m[1]
+        return min(start, goal), max(start, goal)
 
     def longest_episode_m(self) -> float:
         """Upper bound of a start-to-goal distance (m): sets the section's phase budget."""
@@ -230,9 +246,7 @@ def _strip_rects(c: Crossing, near_far_m, before: bool) -> np.ndarray:
     else:
         a, b = c.exit_m + c.direction * near, c.exit_m + c.direction * far
     lo, hi = min(a, b), max(a, b)
-    l0, l1 = c.lateral_m[0] + LATERAL_MARGIN_M, c.lateral_m[1] - LATERAL_MARGIN_M
-    if l1 <= l0:                          # a narrow strip (a bridge): its middle line
-        l0 = l1 = 0.5 * (c.lateral_m[0] + c.lateral_m[1])
+    l0, l1 = c.episode_lateral_m
     return np.array([lo, l0, hi, l1] if c.axis == 0 else [l0, lo, l1, hi], dtype=np.float64)
 
 
