@@ -245,6 +245,24 @@ def test_a_policy_is_evaluated_from_the_start_stance_it_was_trained_on():
         assert env_config_for(meta, "random_stairs", 4, 0).episode.start_stance == "hfe"
 
 
+def test_a_policy_can_be_evaluated_from_another_start_stance(capsys):
+    """``--start-stance`` (``env_config_for(start_stance=...)``) overrides the policy's own stance,
+    and an unknown name is refused in one line before any work."""
+    from deepgait_warp.cli import main
+    from deepgait_warp.learning.shipped import resolve_policy
+    from deepgait_warp.planner.evaluate import env_config_for
+    from deepgait_warp.planner.policy import load_planner_policy
+
+    meta = load_planner_policy(resolve_policy(None, "planner", "flat_world")).meta
+    own = env_config_for(meta, "flat_world", 4, 0).episode.start_stance
+    other = "reach" if own != "reach" else "hfe"
+    assert env_config_for(meta, "flat_world", 4, 0, other).episode.start_stance == other
+    assert env_config_for(None, "flat_world", 4, 0, other).episode.start_stance == other
+    assert main(["eval", "planner", "--terrain", "flat_world", "--episodes", "2", "--start-stance", "wide"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--start-stance" in err[0] and "'wide'" in err[0] and "default" in err[0], err
+
+
 def test_an_unknown_start_stance_is_named():
     from deepgait_warp.errors import UserInputError
 

@@ -98,3 +98,17 @@ def test_resume_refuses_changed_settings_but_takes_a_larger_total(tmp_path, caps
     assert "differs from the run's config.toml" in capsys.readouterr().err
     assert main(base + ["--iterations", "2", "--resume"]) == 0
     assert _doc(run)["run"]["iterations"] == 2
+
+
+def test_a_bare_resume_continues_with_the_runs_own_config(tmp_path):
+    """A run started from a --config file resumes with --resume alone: the run's config.toml
+    supplies its settings (here a section share and a phase budget the defaults lack)."""
+    config = tmp_path / "c.toml"
+    config.write_text("[planner.episode]\nmax_phases = 40\nstart_stance = \"reach\"\n")
+    run = tmp_path / "run"
+    base = ["train", "planner", "--terrain", "flat_world", "--num-envs", "4", "--steps-per-env", "2", "--run-dir", str(run)]
+    assert main(base + ["--iterations", "1", "--config", str(config)]) == 0
+    assert main(base + ["--iterations", "2", "--resume"]) == 0
+    doc = _doc(run)
+    assert doc["run"]["iterations"] == 2
+    assert doc["planner"]["episode"]["max_phases"] == 40 and doc["planner"]["episode"]["start_stance"] == "reach"

@@ -24,7 +24,12 @@ def train_from_args(name: str, args, build_config: Callable[[dict, int], Any]) -
     from deepgait_warp.learning.trainer import train_policy
 
     spec = env_spec(name)
-    file = read_run_config(args.config, spec.name, sim_table=spec.has_sim_table)
+    config_path = args.config
+    if config_path is None and args.resume and (Path(args.run_dir) / "config.toml").is_file():
+        # A bare --resume continues the run with the settings it was started with (flags given
+        # still override them, and a changed setting is refused below).
+        config_path = str(Path(args.run_dir) / "config.toml")
+    file = read_run_config(config_path, spec.name, sim_table=spec.has_sim_table)
     seed = args.seed if args.seed is not None else file.run.get("seed", file.env.get("seed", 0))
     iterations = args.iterations if args.iterations is not None else file.run.get("iterations")
     if iterations is None:

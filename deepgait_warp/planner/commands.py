@@ -135,6 +135,9 @@ def register_eval(subparsers) -> None:
                    help="layout seed of the terrain (default: the one the policy trained on): held-out layouts")
     p.add_argument("--terrain-file", default=None,
                    help="a scenario .toml of the same kind as --terrain, e.g. terrains/variants/*.toml")
+    p.add_argument("--start-stance", default=None, metavar="STANCE",
+                   help="episodes start around this stance (default, hfe or reach; robot/reach.py) instead of the "
+                        "one the policy was trained from: how a policy fares from another stance")
     p.add_argument("--spacing", type=float, default=None,
                    help="with --course: metres between waypoints (default 1.5)")
     p.add_argument("--plot", default=None, help="with --course: a bar chart of where the courses end (.png)")
@@ -213,9 +216,20 @@ def _policy_and_config(args, num_envs: int):
 
     path = resolve_policy(args.policy, "planner", args.terrain)
     policy = load_planner_policy(path)
-    cfg = env_config_for(policy.meta, args.terrain, num_envs, args.seed, feasibility=args.feasibility,
-                         **_terrain_overrides(args))
+    cfg = env_config_for(policy.meta, args.terrain, num_envs, args.seed, _start_stance(args),
+                         feasibility=args.feasibility, **_terrain_overrides(args))
     return path, policy, cfg
+
+
+def _start_stance(args) -> str | None:
+    """--start-stance, checked against the stance names (eval planner; None where not given)."""
+    stance = getattr(args, "start_stance", None)
+    if stance is not None:
+        from deepgait_warp.robot.reach import STANCE_NAMES
+
+        if stance not in STANCE_NAMES:
+            raise UserInputError(f"--start-stance: unknown stance {stance!r}; expected one of {', '.join(STANCE_NAMES)}")
+    return stance
 
 
 def cmd_eval(args) -> int:
@@ -259,7 +273,7 @@ def _cmd_eval_sections(args, section: str) -> int:
                                    feasibility=args.feasibility, baselines=not args.no_baselines,
                                    search=args.search_baseline, retries=args.retries,
                                    retry_noise=args.retry_noise, lookahead=args.lookahead,
-                                   lookahead_depth=args.lookahead_depth,
+                                   lookahead_depth=args.lookahead_depth, start_stance=_start_stance(args),
                                    **_terrain_overrides(args))
     result["policy_path"] = str(path)
     print(json.dumps(result, indent=2) if args.json else format_section_table(result, path))

@@ -25,11 +25,18 @@ from deepgait_warp.transition_status import INFEASIBLE, SOLVER_FAILED
 LEGACY_DECODING = {"attitude_reference": "level", "neutral_base_reach": "stance", "three_foot_margin_m": 0.0}
 
 
-def env_config_for(meta: dict | None, terrain: str, num_envs: int, seed: int, **overrides) -> PlannerEnvConfig:
-    """The policy's training env config (from its meta) moved onto ``terrain``/``seed``."""
+def env_config_for(meta: dict | None, terrain: str, num_envs: int, seed: int, start_stance: str | None = None,
+                   **overrides) -> PlannerEnvConfig:
+    """The policy's training env config (from its meta) moved onto ``terrain``/``seed``; episodes
+    start around the stance the policy was trained from, or around ``start_stance`` where given
+    (a ``robot.reach.STANCE_NAMES`` name)."""
     env_cfg = env_table_of(meta, "planner")
     if not env_cfg:
-        return default_config(terrain, num_envs=num_envs, seed=seed, **overrides)
+        cfg = default_config(terrain, num_envs=num_envs, seed=seed, **overrides)
+        if start_stance is None:
+            return cfg
+        return from_dict(PlannerEnvConfig, dict(to_dict(cfg), episode=dict(to_dict(cfg.episode), start_stance=start_stance)),
+                         where="planner")
     data = to_dict(default_config(terrain))
     trained = dict(env_cfg)
     for key in ("action", "reward", "friction", "heightmap_clip_m", "goal_distance_clip_m"):
@@ -45,6 +52,8 @@ def env_config_for(meta: dict | None, terrain: str, num_envs: int, seed: int, **
     if "start_stance" in trained.get("episode", {}):
         # the stance its observations saw at the start of every episode, on any terrain
         data["episode"] = dict(data["episode"], start_stance=trained["episode"]["start_stance"])
+    if start_stance is not None:
+        data["episode"] = dict(data["episode"], start_stance=start_stance)
     # The phase budget is part of the evaluation protocol, not of the policy: a run trained with
     # longer episodes (e.g. on crossings) is measured with the terrain's default budget.
     data["episode"] = dict(data["episode"], max_phases=to_dict(default_config(terrain))["episode"]["max_phases"])
@@ -141,7 +150,7 @@ def training_seed(meta: dict | None) -> int | None:
 def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choice: str, episodes: int,
                       seed: int, feasibility: str = "lp", baselines: bool = True, search: bool = False,
                       retries: int = 0, retry_noise: float = 0.3, lookahead: int | None = None,
-                      lookahead_depth: int = 1, **overrides) -> dict:
+                      lookahead_depth: int = 1, start_stance: str | None = None, **overrides) -> dict:
     """ESR of ``policy`` (and the baselines, on the same episodes) per section of the terrain.
 
     Every (section, policy) row runs ``episodes`` episodes in a fresh env with the same seed, so all
@@ -151,14 +160,15 @@ def evaluate_sections(policy, meta: dict | None, terrain_name: str, section_choi
     ``search``: the LP-search crawl (``planner/search.py``) too, a row after the baselines.
     ``retries`` > 0: also the policy with that many LP-checked retries per refused proposal
     (``planner/checked.py``, Gaussian of ``retry_noise``; ``lookahead``, ``lookahead_depth``: its
-    lookahead), a row after the policy's."""
+    lookahead), a row after the policy's. ``start_stance``: episodes start around that stance rather
+    than the policy's own (``env_config_for``)."""
     from deepgait_warp.planner.baselines import baseline_env_config, baseline_policies
     from deepgait_warp.planner.env import PlannerEnv
     from deepgait_warp.planner.sections import phase_budget, select_sections
     from deepgait_warp.planner.config import load_env_terrain
     from deepgait_warp.planner.terrain_view import TerrainView
 
-    base_cfg = env_config_for(meta, terrain_name, episodes, seed, feasibility=feasibility, **overrides)
+    base_cfg = env_config_for(meta, terrain_name, episodes, seed, start_stance, feasibility=feasibility, **overrides)
     terrain = load_env_terrain(base_cfg)
     sections = select_sections(terrain, section_choice)     # an unknown name fails before any work
     view = TerrainView(terrain, device=base_cfg.device)

@@ -92,11 +92,14 @@ def search_baseline(cfg, max_phases: int):
     return SearchCrawl(search_cfg.action, max_phases, search_cfg.episode.gap_depth_m), search_cfg
 
 
-def search_env_config(cfg):
+def search_env_config(cfg, step_x_range_m=SEARCH_STEP_X_RANGE_M, step_y_range_m=None):
     """The env config the search crawl runs in: ``baselines.baseline_env_config(cfg)`` with its
-    longer foot steps along x."""
+    longer foot steps along x (``step_x_range_m``; ``step_y_range_m``: across, default ``cfg``'s)."""
     base = baseline_env_config(cfg)
-    return dataclasses.replace(base, action=dataclasses.replace(base.action, foot_step_x_range_m=SEARCH_STEP_X_RANGE_M))
+    action = dataclasses.replace(base.action, foot_step_x_range_m=tuple(step_x_range_m))
+    if step_y_range_m is not None:
+        action = dataclasses.replace(action, foot_step_y_range_m=tuple(step_y_range_m))
+    return dataclasses.replace(base, action=action)
 
 
 @dataclasses.dataclass
