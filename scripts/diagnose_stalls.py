@@ -7,8 +7,8 @@
 
 Rolls the policy (deterministic actions) or the LP-search crawl (``planner/search.py``, in the
 policy's env config) out on crossings of the section, with the section's phase budget, and
-follows every episode to its first end. Per episode: its ending (reached / infeasible /
-solver_failed / time_out), phases, landings, *stalled* landings (the landing foot moved less than
+follows every episode to its first end. Per episode: its ending (reached, infeasible, solver
+failed, time out), phases, landings, *stalled* landings (the landing foot moved less than
 ``--min-gain`` towards the goal: a foot set down on the stone it stood on), the stalled landings
 among its last 20, and the stance width at its end (left-right distance of the feet in the heading
 frame; the default stance's is 0.49 m). A time-out whose last landings all stall is a dead end, not
@@ -27,6 +27,7 @@ from deepgait_warp.errors import UserInputError
 from deepgait_warp.frames import rotate_xy_by_yaw
 from deepgait_warp.learning.shipped import resolve_policy
 from deepgait_warp.planner.config import load_env_terrain
+from deepgait_warp.planner.course import ENDINGS
 from deepgait_warp.planner.env import PlannerEnv
 from deepgait_warp.planner.evaluate import env_config_for
 from deepgait_warp.planner.policy import load_planner_policy
@@ -40,13 +41,15 @@ LAST_LANDINGS = 20
 
 
 def ending_name(reached: bool, status: int, time_out: bool) -> str:
+    """"reached", or the planner evaluation's name of a failure (``planner.course.ENDINGS``)."""
     if reached:
         return "reached"
+    infeasible, solver_failed, timed_out = ENDINGS
     if status == INFEASIBLE:
-        return "infeasible"
+        return infeasible
     if status == SOLVER_FAILED:
-        return "solver_failed"
-    return "time_out" if time_out else "other"
+        return solver_failed
+    return timed_out if time_out else "other"
 
 
 @torch.no_grad()
