@@ -67,31 +67,34 @@ def diagnose(policy, terrain: str, section_name: str, episodes: int, seed: int, 
         policy = SearchCrawl(cfg.action, env.max_episode_length, cfg.episode.gap_depth_m).bind(env)
     n = env.num_envs
     running = torch.ones(n, dtype=torch.bool)
-    gains = [[] for _ in range(n)]
-    rows = [None] * n
+    landed, stalled = [], []                       # per phase: (N,) bool, episodes still on their first run
+    ending, phases, width = [""] * n, torch.zeros(n, dtype=torch.long), torch.zeros(n)
     obs = env.get_observations()
     for _ in range(env.max_episode_length + 1):
         before = env.phase.clone()
-        direction = goal_direction(before.position, env.goal)
+        direction = goal_direction(before.position, env.goal).cpu()
         obs, _, dones, _ = env.step(policy(obs))
         info = env.last_info
         accepted = info["status"].cpu() == FEASIBLE
         landing = (env.phase.contacts & ~before.contacts).cpu() & accepted[:, None]
-        moved = ((env.phase.feet[..., :2] - before.feet[..., :2]).cpu() * direction.cpu()[:, None]).sum(-1)
-        for i in torch.nonzero(running & landing.any(1)).flatten().tolist():
-            gains[i].append(float(moved[i][landing[i]].sum()))
+        moved = ((env.phase.feet[..., :2] - before.feet[..., :2]).cpu() * direction[:, None]).sum(-1)
+        landed.append(running & landing.any(1))
+        stalled.append(landed[-1] & ((moved * landing).sum(1) < min_gain_m))
         ended = dones.bool().cpu() & running
+        rel = rotate_xy_by_yaw(before.feet[..., :2] - before.position[:, None, :2], -before.yaw[:, None]).cpu()
+        width = torch.where(ended, (rel[:, [0, 2], 1] - rel[:, [1, 3], 1]).mean(1), width)
+        phases = torch.where(ended, info["episode_length"].cpu(), phases)
         for i in torch.nonzero(ended).flatten().tolist():
-            rel = rotate_xy_by_yaw(before.feet[i, :, :2] - before.position[i, None, :2], -before.yaw[i])
-            stalled = [g < min_gain_m for g in gains[i]]
-            rows[i] = {"episode": i, "ending": ending_name(bool(info["reached"][i]), int(info["status"][i]),
-                                                           bool(info["time_outs"][i])),
-                       "phases": int(info["episode_length"][i]), "landings": len(gains[i]),
-                       "stalled_landings": sum(stalled), "stalled_of_last": sum(stalled[-LAST_LANDINGS:]),
-                       "end_stance_width_m": round(float((rel[[0, 2], 1] - rel[[1, 3], 1]).mean()), 3)}
+            ending[i] = ending_name(bool(info["reached"][i]), int(info["status"][i]), bool(info["time_outs"][i]))
         running &= ~ended
         if not bool(running.any()):
             break
+    landed, stalled = torch.stack(landed), torch.stack(stalled)            # (T, N)
+    from_end = landed.flip(0).cumsum(0).flip(0)                            # landings from each phase on
+    stalled_of_last = (stalled & (from_end <= LAST_LANDINGS)).sum(0)
+    rows = [{"episode": i, "ending": ending[i], "phases": int(phases[i]), "landings": int(landed[:, i].sum()),
+             "stalled_landings": int(stalled[:, i].sum()), "stalled_of_last": int(stalled_of_last[i]),
+             "end_stance_width_m": round(float(width[i]), 3)} for i in range(n)]
     endings = [r["ending"] for r in rows]
     return {"terrain": terrain, "section": section_name, "seed": seed, "episodes": n, "search": search,
             "foot_step_x_range_m": list(cfg.action.foot_step_x_range_m),

@@ -102,7 +102,7 @@ def test_resume_refuses_changed_settings_but_takes_a_larger_total(tmp_path, caps
 
 def test_a_bare_resume_continues_with_the_runs_own_config(tmp_path):
     """A run started from a --config file resumes with --resume alone: the run's config.toml
-    supplies its settings (here a section share and a phase budget the defaults lack)."""
+    supplies its settings (here a phase budget and a start stance the defaults lack)."""
     config = tmp_path / "c.toml"
     config.write_text("[planner.episode]\nmax_phases = 40\nstart_stance = \"reach\"\n")
     run = tmp_path / "run"

@@ -32,11 +32,9 @@ def env_config_for(meta: dict | None, terrain: str, num_envs: int, seed: int, st
     (a ``robot.reach.STANCE_NAMES`` name)."""
     env_cfg = env_table_of(meta, "planner")
     if not env_cfg:
-        cfg = default_config(terrain, num_envs=num_envs, seed=seed, **overrides)
-        if start_stance is None:
-            return cfg
-        return from_dict(PlannerEnvConfig, dict(to_dict(cfg), episode=dict(to_dict(cfg.episode), start_stance=start_stance)),
-                         where="planner")
+        if start_stance is not None:
+            overrides = dict(overrides, episode=dict(overrides.get("episode", {}), start_stance=start_stance))
+        return default_config(terrain, num_envs=num_envs, seed=seed, **overrides)
     data = to_dict(default_config(terrain))
     trained = dict(env_cfg)
     for key in ("action", "reward", "friction", "heightmap_clip_m", "goal_distance_clip_m"):
