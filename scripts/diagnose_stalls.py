@@ -2,7 +2,7 @@
 """Where a planner's section episodes stall: landings that gain nothing, and the stance they end in.
 
     python scripts/diagnose_stalls.py --terrain temple_ascent --section stepping_stones
-        [--policy P | --search [--search-step-x-max 0.55] [--search-step-y 0.2]]
+        [--policy P | --search [--search-step-x-max 0.45] [--search-step-y 0.1] [--search-no-escape]]
         [--episodes 32] [--seed 10] [--min-gain 0.05] [--json]
 
 Rolls the policy (deterministic actions) or the LP-search crawl (``planner/search.py``, in the
@@ -12,8 +12,10 @@ failed, time out), phases, landings, *stalled* landings (the landing foot moved 
 ``--min-gain`` towards the goal: a foot set down on the stone it stood on), the stalled landings
 among its last 20, and the stance width at its end (left-right distance of the feet in the heading
 frame; the default stance's is 0.49 m). A time-out whose last landings all stall is a dead end, not
-a slow gait. ``--search-step-x-max`` / ``--search-step-y`` widen the search's foot step ranges
-(along x up to M; across ±M) for a side run. Prints a summary and one line per episode, or JSON.
+a slow gait. ``--search-step-x-max`` / ``--search-step-y`` set the search's foot step ranges
+(along x up to M; across ±M) for a side run; ``--search-no-escape`` turns off its random choice
+where nothing gains (``SearchCrawl``'s ``escape_seed``; on, it is the run's ``--seed``). Prints a
+summary and one line per episode, or JSON.
 """
 
 import argparse
@@ -31,7 +33,8 @@ from deepgait_warp.planner.course import ENDINGS
 from deepgait_warp.planner.env import PlannerEnv
 from deepgait_warp.planner.evaluate import env_config_for
 from deepgait_warp.planner.policy import load_planner_policy
-from deepgait_warp.planner.search import SEARCH_STEP_X_RANGE_M, SearchCrawl, goal_direction, search_env_config
+from deepgait_warp.planner.search import (SEARCH_STEP_X_RANGE_M, SEARCH_STEP_Y_RANGE_M, SearchCrawl, goal_direction,
+                                          search_env_config)
 from deepgait_warp.planner.sections import select_sections, with_phase_budget
 from deepgait_warp.terrain.scenario import scenario_names
 from deepgait_warp.transition_status import FEASIBLE, INFEASIBLE, SOLVER_FAILED
@@ -54,17 +57,19 @@ def ending_name(reached: bool, status: int, time_out: bool) -> str:
 
 @torch.no_grad()
 def diagnose(policy, terrain: str, section_name: str, episodes: int, seed: int, min_gain_m: float,
-             search: bool = False, step_x_max_m: float | None = None, step_y_m: float | None = None) -> dict:
+             search: bool = False, step_x_max_m: float | None = None, step_y_m: float | None = None,
+             escape: bool = True) -> dict:
     cfg = env_config_for(policy.meta, terrain, episodes, seed)
     (section,) = select_sections(load_env_terrain(cfg), section_name)
     cfg = with_phase_budget(cfg, section)
     if search:
         x_range = SEARCH_STEP_X_RANGE_M if step_x_max_m is None else (SEARCH_STEP_X_RANGE_M[0], step_x_max_m)
-        y_range = None if step_y_m is None else (-step_y_m, step_y_m)
+        y_range = SEARCH_STEP_Y_RANGE_M if step_y_m is None else (-step_y_m, step_y_m)
         cfg = search_env_config(cfg, x_range, y_range)
     env = PlannerEnv(cfg, section=section)
     if search:
-        policy = SearchCrawl(cfg.action, env.max_episode_length, cfg.episode.gap_depth_m).bind(env)
+        policy = SearchCrawl(cfg.action, env.max_episode_length, cfg.episode.gap_depth_m,
+                             escape_seed=seed if escape else None).bind(env)
     n = env.num_envs
     running = torch.ones(n, dtype=torch.bool)
     landed, stalled = [], []                       # per phase: (N,) bool, episodes still on their first run
@@ -99,6 +104,7 @@ def diagnose(policy, terrain: str, section_name: str, episodes: int, seed: int, 
     return {"terrain": terrain, "section": section_name, "seed": seed, "episodes": n, "search": search,
             "foot_step_x_range_m": list(cfg.action.foot_step_x_range_m),
             "foot_step_y_range_m": list(cfg.action.foot_step_y_range_m), "min_gain_m": min_gain_m,
+            "search_escape": escape if search else None,
             "esr": endings.count("reached") / n, "endings": {e: endings.count(e) for e in sorted(set(endings))},
             "episodes_detail": rows}
 
@@ -110,9 +116,11 @@ def main(argv=None) -> int:
     parser.add_argument("--policy", default=None, help="a planner .pt or .onnx (default: the shipped one)")
     parser.add_argument("--search", action="store_true", help="the LP-search crawl instead, in the policy's env config")
     parser.add_argument("--search-step-x-max", type=float_in_range(0.1, 1.0), default=None, metavar="M",
-                        help="with --search: its foot steps along x up to M (m; default 0.45)")
+                        help=f"with --search: its foot steps along x up to M (m; default {SEARCH_STEP_X_RANGE_M[1]})")
     parser.add_argument("--search-step-y", type=float_in_range(0.01, 0.5), default=None, metavar="M",
-                        help="with --search: its foot steps across within ±M (m; default the policy's)")
+                        help=f"with --search: its foot steps across within ±M (m; default {SEARCH_STEP_Y_RANGE_M[1]})")
+    parser.add_argument("--search-no-escape", action="store_true",
+                        help="with --search: where nothing gains, the first feasible candidate, not a random one")
     parser.add_argument("--episodes", type=int_at_least(1), default=32)
     parser.add_argument("--seed", type=int_at_least(0), default=10)
     parser.add_argument("--min-gain", type=float_in_range(0.0, 0.5), default=0.05,
@@ -122,12 +130,14 @@ def main(argv=None) -> int:
     try:
         if args.terrain not in scenario_names():
             raise UserInputError(f"--terrain: {args.terrain!r} is not a terrain; expected one of {', '.join(scenario_names())}")
-        if (args.search_step_x_max is not None or args.search_step_y is not None) and not args.search:
-            raise UserInputError("--search-step-x-max/--search-step-y: only with --search")
+        if (args.search_step_x_max is not None or args.search_step_y is not None or args.search_no_escape) \
+                and not args.search:
+            raise UserInputError("--search-step-x-max/--search-step-y/--search-no-escape: only with --search")
         with quiet_stdout(True):
             path = resolve_policy(args.policy, "planner", args.terrain)
             result = diagnose(load_planner_policy(path), args.terrain, args.section, args.episodes, args.seed,
-                              args.min_gain, args.search, args.search_step_x_max, args.search_step_y)
+                              args.min_gain, args.search, args.search_step_x_max, args.search_step_y,
+                              not args.search_no_escape)
     except UserInputError as exc:
         parser.exit(2, f"{parser.prog}: {exc}\n")
     result["policy"] = str(path)

@@ -8,6 +8,8 @@ from pathlib import Path
 import pytest
 import torch
 
+from deepgait_warp.planner.search import SEARCH_STEP_X_RANGE_M
+
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "clone_crawl.py"
 PLANNER = ROOT / "deepgait_warp" / "policies" / "planner_temple_ascent.pt"
@@ -50,7 +52,7 @@ def test_a_fit_to_the_search_crawl_moves_the_actor_towards_its_actions():
     clone = load_script()
     state = load_checkpoint(PLANNER)
     cfg = clone.teacher_env_config("search", env_config_for(state["meta"], "temple_ascent", 8, 3))
-    assert cfg.action.foot_step_x_range_m[1] == pytest.approx(0.45)
+    assert cfg.action.foot_step_x_range_m == SEARCH_STEP_X_RANGE_M
     terrain = load_env_terrain(cfg)
     torch.manual_seed(0)
     obs, target, _ = clone.collect(cfg, TerrainView(terrain), select_sections(terrain, "gaps")[0], 4, "search")
@@ -114,8 +116,8 @@ def test_the_clone_is_written_with_its_teachers_decoding_and_evaluates_in_it(tmp
     shipped = load_checkpoint(PLANNER)["meta"]
     assert meta["cloned_from"] == f"{teacher} crawl" and meta["clone_dagger_rounds"] == 1 and meta["clone_keep"] == "usual"
     assert meta["clone_pairs"] == 2 * 2 * 4 * 2            # rounds x collections (usual, gaps) x envs x steps
-    assert env_table_of(meta, "planner")["action"]["foot_step_x_range_m"] == [-0.1, 0.45]
-    assert env_config_for(meta, "temple_ascent", 2, 7).action.foot_step_x_range_m == (-0.1, 0.45)
+    assert env_table_of(meta, "planner")["action"]["foot_step_x_range_m"] == list(SEARCH_STEP_X_RANGE_M)
+    assert env_config_for(meta, "temple_ascent", 2, 7).action.foot_step_x_range_m == SEARCH_STEP_X_RANGE_M
     # everything but the action decoding is the shipped planner's
     assert ({k: v for k, v in env_table_of(meta, "planner").items() if k != "action"}
             == {k: v for k, v in env_table_of(shipped, "planner").items() if k != "action"})

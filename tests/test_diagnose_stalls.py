@@ -37,10 +37,10 @@ def test_a_crossing_planner_reaches_without_stalling_and_the_record_adds_up():
 
 def test_the_search_step_ranges_can_be_widened():
     from deepgait_warp.planner.config import default_config
-    from deepgait_warp.planner.search import SEARCH_STEP_X_RANGE_M, search_env_config
+    from deepgait_warp.planner.search import SEARCH_STEP_X_RANGE_M, SEARCH_STEP_Y_RANGE_M, search_env_config
 
     cfg = default_config("temple_ascent", num_envs=2)
     assert search_env_config(cfg).action.foot_step_x_range_m == SEARCH_STEP_X_RANGE_M
-    assert search_env_config(cfg).action.foot_step_y_range_m == cfg.action.foot_step_y_range_m
-    wide = search_env_config(cfg, (-0.1, 0.55), (-0.2, 0.2)).action
-    assert wide.foot_step_x_range_m == (-0.1, 0.55) and wide.foot_step_y_range_m == (-0.2, 0.2)
+    assert search_env_config(cfg).action.foot_step_y_range_m == SEARCH_STEP_Y_RANGE_M
+    other = search_env_config(cfg, (-0.1, 0.45), (-0.1, 0.1)).action
+    assert other.foot_step_x_range_m == (-0.1, 0.45) and other.foot_step_y_range_m == (-0.1, 0.1)

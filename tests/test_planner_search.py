@@ -9,13 +9,13 @@ import torch
 
 from deepgait_warp.cli import main
 from deepgait_warp.frames import rotate_xy_by_yaw, wrap_angle
-from deepgait_warp.planner.actions import action_names, action_value, decode_actions
+from deepgait_warp.planner.actions import action_names, action_value, decode_actions, num_contact_logits
 from deepgait_warp.planner.baselines import HeightmapCrawl, baseline_env_config
 from deepgait_warp.planner.config import default_config, load_env_terrain
 from deepgait_warp.planner.env import PlannerEnv
 from deepgait_warp.planner.evaluate import SECTION_EVAL_SEED, evaluate_policy
-from deepgait_warp.planner.search import (SEARCH_MIN_GAIN_M, SEARCH_NAME, SEARCH_STEP_X_RANGE_M, SearchCrawl, search_baseline,
-                                          search_env_config)
+from deepgait_warp.planner.search import (SEARCH_MIN_GAIN_M, SEARCH_NAME, SEARCH_STEP_X_RANGE_M, SEARCH_STEP_Y_RANGE_M,
+                                          SearchCrawl, search_baseline, search_env_config)
 from deepgait_warp.planner.sections import select_sections, with_phase_budget
 from deepgait_warp.planner.terrain_view import TerrainView
 from deepgait_warp.robot.anymal_b import LEG_NAMES
@@ -36,10 +36,12 @@ class Rule:
         return torch.where(self.accept(prev, nxt), FEASIBLE, INFEASIBLE).to(torch.int64)
 
 
-def _env(accept, n: int = 6, seed: int = 2, turn_rad: float = 0.0):
-    cfg = search_env_config(default_config("flat_world", num_envs=n, seed=seed))
+def _env(accept, n: int = 6, seed: int = 2, turn_rad: float = 0.0, step_y_range_m=SEARCH_STEP_Y_RANGE_M,
+         **search_kwargs):
+    cfg = search_env_config(default_config("flat_world", num_envs=n, seed=seed), step_y_range_m=step_y_range_m)
     env = PlannerEnv(cfg, transition=Rule(accept))
-    return env, SearchCrawl(cfg.action, env.max_episode_length, cfg.episode.gap_depth_m, turn_rad=turn_rad).bind(env)
+    return env, SearchCrawl(cfg.action, env.max_episode_length, cfg.episode.gap_depth_m, turn_rad=turn_rad,
+                            **search_kwargs).bind(env)
 
 
 def _dyaw(env, actions):
@@ -57,7 +59,8 @@ def _lifts(prev, nxt):
 
 
 def test_where_the_lp_accepts_everything_the_search_without_turning_is_the_heightmap_crawl():
-    env, search = _env(lambda prev, nxt: torch.ones(prev.num, dtype=torch.bool))
+    # choosing in order where nothing gains, as the heightmap crawl does (the random escape: below)
+    env, search = _env(lambda prev, nxt: torch.ones(prev.num, dtype=torch.bool), escape_seed=None)
     crawl = HeightmapCrawl(env.cfg.action, env.max_episode_length, env.cfg.episode.gap_depth_m, lead_m=search.lead_m)
     obs = env.get_observations()
     for _ in range(6):  # lifts and landings
@@ -159,6 +162,10 @@ def test_where_the_crawl_s_leg_cannot_lift_another_one_does():
     assert search.other_leg_lifts == env.num_envs
 
 
+# Lateral steps within which some of LH's landing candidates stay within ``_lh_lands_short``'s 0.2 m.
+SHORT_STEP_Y_RANGE_M = (-0.1, 0.1)
+
+
 def _lh_lands_short(prev, nxt):
     """Every transition, but LH only lands within 0.2 m of where it lifted off."""
     landing_lh = (prev.contacts.sum(1) == 3) & nxt.contacts.all(1) & ~prev.contacts[:, LH]
@@ -166,7 +173,7 @@ def _lh_lands_short(prev, nxt):
 
 
 def test_a_lift_whose_landings_gain_too_little_gives_way_to_another_leg_s():
-    env, search = _env(_lh_lands_short)
+    env, search = _env(_lh_lands_short, step_y_range_m=SHORT_STEP_Y_RANGE_M)
     search.min_gain_m = 0.25
     obs = env.get_observations()
     obs, _, dones, _ = env.step(search(obs))
@@ -183,8 +190,9 @@ def test_a_lift_whose_landings_gain_too_little_gives_way_to_another_leg_s():
 
 
 def test_where_no_leg_s_landing_gains_enough_the_crawl_s_leg_lifts_as_without_the_rule():
-    env, search = _env(_lh_lands_short)
-    plain = _env(_lh_lands_short)[1]
+    # with the random escape off (it is tested below)
+    env, search = _env(_lh_lands_short, step_y_range_m=SHORT_STEP_Y_RANGE_M, escape_seed=None)
+    plain = _env(_lh_lands_short, step_y_range_m=SHORT_STEP_Y_RANGE_M, escape_seed=None)[1]
     plain.min_gain_m, search.min_gain_m = 0.0, 5.0
     obs = env.get_observations()
     assert torch.equal(search(obs), plain(obs))
@@ -213,6 +221,30 @@ def test_a_landing_takes_the_first_feasible_step_that_gains_enough():
     assert torch.all(gains >= 0.3 - 1e-4), gains
     _, _, dones, _ = env.step(actions)
     assert not dones.any() and torch.all(env.phase.contacts.all(1))
+
+
+def test_where_nothing_gains_the_search_escapes_at_random_reproducibly():
+    env, _ = _env(lambda prev, nxt: torch.ones(prev.num, dtype=torch.bool), n=16)
+
+    def searches():
+        out = [SearchCrawl(env.cfg.action, env.max_episode_length, env.cfg.episode.gap_depth_m, turn_rad=0.0,
+                           escape_seed=seed).bind(env) for seed in (None, 5, 5, 6)]
+        for search in out:
+            search.min_gain_m = 10.0                      # no candidate gains that much
+        return out
+
+    lifts = [search(env.get_observations()) for search in searches()]
+    ordered, drawn, drawn_again, other_seed = lifts
+    k = num_contact_logits(env.cfg.action)
+    assert len(set(ordered[:, :k].argmax(1).tolist())) == 1     # in order: the crawl's leg everywhere
+    assert len(set(drawn[:, :k].argmax(1).tolist())) > 1        # escaping: lifts of other legs too
+    assert torch.equal(drawn, drawn_again) and not torch.equal(drawn, other_seed)
+    env.step(drawn)
+    assert torch.all(env.phase.contacts.sum(1) == 3)
+    landings = [search(env.get_observations()) for search in searches()]
+    ordered, drawn, drawn_again, other_seed = landings
+    assert not torch.equal(ordered, drawn)
+    assert torch.equal(drawn, drawn_again) and not torch.equal(drawn, other_seed)
 
 
 def _long_landing(env, actions):
@@ -281,12 +313,13 @@ def test_the_search_needs_its_env():
         search(env.get_observations())
 
 
-def test_the_search_env_differs_only_in_its_step_range_and_draws_the_same_episodes():
+def test_the_search_env_differs_only_in_its_step_ranges_and_draws_the_same_episodes():
     cfg = default_config("temple_ascent", num_envs=16, seed=SECTION_EVAL_SEED)
     search_cfg = search_env_config(cfg)
     assert search_cfg.action.foot_step_x_range_m == SEARCH_STEP_X_RANGE_M
-    assert dataclasses.replace(search_cfg.action, foot_step_x_range_m=cfg.action.foot_step_x_range_m) == \
-        baseline_env_config(cfg).action
+    assert search_cfg.action.foot_step_y_range_m == SEARCH_STEP_Y_RANGE_M
+    assert dataclasses.replace(search_cfg.action, foot_step_x_range_m=cfg.action.foot_step_x_range_m,
+                               foot_step_y_range_m=cfg.action.foot_step_y_range_m) == baseline_env_config(cfg).action
     view = TerrainView(load_env_terrain(cfg))
     (section,) = select_sections(view.terrain, "gaps")
     a, b = PlannerEnv(baseline_env_config(cfg), view=view, section=section), PlannerEnv(search_cfg, view=view, section=section)

@@ -26,6 +26,14 @@ one batched LP call per phase, and takes the best feasible one:
   could move on and bring the next stone into its reach. Where no leg's lift leaves such a
   landing open, any feasible landing counts, as without the rule.
 
+Where no candidate gains, the first feasible one in that order is often the step the foot just
+took back onto its own stone, phase after phase, until the budget runs out (``docs/results.md``,
+"Why the search times out on the stepping stones"). With ``escape_seed`` set (the default), such
+choices are drawn at random among the feasible landings, and among the lifts of any leg that leave
+a landing open, from the search's own seeded generator: the stance changes, and a later phase may
+find a gaining step again. Labelling nearest an actor's actions (``nearest_feasible``) keeps the
+ordered choice.
+
 Every candidate turns the base towards the goal by the heading error, at most ``turn_rad`` per
 phase (the crawl itself never turns, so a robot that starts facing 40 degrees off the course
 walks it crabwise and its stance shears; landing steps chosen on the heightmap of the current
@@ -34,11 +42,12 @@ candidate is feasible the same search runs again without turning.
 
 Where nothing is feasible it proposes its first candidate, which the env refuses: the episode ends
 infeasible, as any planner's would. It reads the env's phase, terrain and transition check
-(``bind``), which a learned planner never does, and it steps up to 0.45 m
-(``SEARCH_STEP_X_RANGE_M``; ``search_env_config``) where most shipped policies' actions end at
-0.3 m. In deployment it plans against a ``PlanningContext``: the replanned robots' measured
-phases and the deployment's LP. It is the model-based reference for what the MDP allows on a section, at 120-320 LP
-checks per environment and phase (a lift: 27 candidates and 27 x 8 landings one phase ahead, three
+(``bind``), which a learned planner never does, and it steps up to 0.55 m along x and ±0.2 m
+across (``SEARCH_STEP_X_RANGE_M``, ``SEARCH_STEP_Y_RANGE_M``; ``search_env_config``) where most
+shipped policies' actions end at 0.3 and ±0.1 m. In deployment it plans against a
+``PlanningContext``: the replanned robots' measured phases and the deployment's LP. It is the
+model-based reference for what the MDP allows on a section, at 120-320 LP checks per environment
+and phase (a lift: 27 candidates and 27 x 8 landings one phase ahead, three
 times as many again where the other legs are searched; a landing: 16), and a teacher a learned
 planner can be cloned from.
 """
@@ -65,9 +74,12 @@ SEARCH_NAME = "LP-search crawl"
 BASE_MOVES = ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (0.5, 0.5), (0.5, -0.5), (-0.5, 0.5), (-0.5, -0.5))
 # A crawl step of this length (m) towards the goal: the nominal foothold's lead.
 SEARCH_LEAD_M = 0.3
-# The search's foot steps along x (m, base yaw frame): long enough to step across a 0.3 m gap
-# from a foothold 5 cm before its edge to one 5 cm past it (the action's default ends at 0.3 m).
-SEARCH_STEP_X_RANGE_M = (-0.1, 0.45)
+# The search's foot steps along x and across (m, base yaw frame): long enough to step across a
+# 0.3 m gap from a foothold 5 cm before its edge to one 5 cm past it, and from the back of a
+# stepping stone to the back of the next, 0.5 m on; wide enough to move a foot back onto its own
+# column of stones 0.5 m apart across (the action's defaults end at 0.3 and ±0.1 m).
+SEARCH_STEP_X_RANGE_M = (-0.1, 0.55)
+SEARCH_STEP_Y_RANGE_M = (-0.2, 0.2)
 # Largest turn towards the goal per phase (rad): every candidate turns the base by the heading
 # error, clipped to this.
 SEARCH_TURN_RAD = 0.1
@@ -87,18 +99,19 @@ def goal_direction(position: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
 
 
 def search_baseline(cfg, max_phases: int):
-    """(the search crawl, the env config it runs in) for an env config ``cfg`` of a section."""
+    """(the search crawl, the env config it runs in) for an env config ``cfg`` of a section; its
+    random choices where nothing gains are seeded with the episodes' seed."""
     search_cfg = search_env_config(cfg)
-    return SearchCrawl(search_cfg.action, max_phases, search_cfg.episode.gap_depth_m), search_cfg
+    return (SearchCrawl(search_cfg.action, max_phases, search_cfg.episode.gap_depth_m, escape_seed=cfg.seed),
+            search_cfg)
 
 
-def search_env_config(cfg, step_x_range_m=SEARCH_STEP_X_RANGE_M, step_y_range_m=None):
+def search_env_config(cfg, step_x_range_m=SEARCH_STEP_X_RANGE_M, step_y_range_m=SEARCH_STEP_Y_RANGE_M):
     """The env config the search crawl runs in: ``baselines.baseline_env_config(cfg)`` with its
-    longer foot steps along x (``step_x_range_m``; ``step_y_range_m``: across, default ``cfg``'s)."""
+    longer and wider foot steps (``step_x_range_m`` along x, ``step_y_range_m`` across)."""
     base = baseline_env_config(cfg)
-    action = dataclasses.replace(base.action, foot_step_x_range_m=tuple(step_x_range_m))
-    if step_y_range_m is not None:
-        action = dataclasses.replace(action, foot_step_y_range_m=tuple(step_y_range_m))
+    action = dataclasses.replace(base.action, foot_step_x_range_m=tuple(step_x_range_m),
+                                 foot_step_y_range_m=tuple(step_y_range_m))
     return dataclasses.replace(base, action=action)
 
 
@@ -129,9 +142,13 @@ class SearchCrawl(HeightmapCrawl):
     def __init__(self, action_cfg: ActionConfig, max_phases: int, gap_depth_m: float, footholds: int = 8,
                  base_moves=BASE_MOVES, slow_t_switch: float = 0.5, lead_m: float = SEARCH_LEAD_M,
                  turn_rad: float = SEARCH_TURN_RAD, min_gain_m: float = SEARCH_MIN_GAIN_M,
-                 lowered_base: float | None = SEARCH_LOWERED_BASE):
+                 lowered_base: float | None = SEARCH_LOWERED_BASE,
+                 escape_seed: int | None = 0):
+        """``escape_seed``: the seed of the random choices where no candidate gains (module doc);
+        None: the first feasible one in order, as without the rule."""
         super().__init__(action_cfg, max_phases, gap_depth_m, lead_m=lead_m)
         self.turn_rad = turn_rad
+        self.escape = None if escape_seed is None else torch.Generator().manual_seed(escape_seed)
         self.min_gain_m = min_gain_m
         self.footholds = footholds
         self.step_columns = int(torch.unique(self.candidates[:, 0]).numel())
@@ -280,6 +297,17 @@ class SearchCrawl(HeightmapCrawl):
         score = torch.where(lift_ok & (best < f), best * k1 + torch.arange(k1), torch.full((m, k1), f * k1))
         return score.argmin(1), score.amin(1) < f * k1
 
+    def _escaping(self) -> bool:
+        """Whether choices without a gaining candidate are drawn at random (module doc): with an
+        ``escape`` generator, and not while labelling nearest an actor's actions."""
+        return self.escape is not None and self.prefer is None
+
+    def _random_usable(self, usable: torch.Tensor) -> torch.Tensor:
+        """(m,) index of a usable candidate (``usable`` (m,k)) drawn uniformly with the search's own
+        generator (``escape``); 0 where none is usable."""
+        draw = torch.rand(usable.shape, generator=self.escape)
+        return torch.where(usable, draw, -1.0).argmax(1)
+
     def _choose(self, usable: torch.Tensor, candidates: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
         """(m,) index of the candidate (``candidates`` (m,k,A), ``usable`` (m,k)) of env ``rows``
         (m,) to take: the first usable one, or with ``prefer`` set the usable one nearest the
@@ -343,7 +371,10 @@ class SearchCrawl(HeightmapCrawl):
             goals = env.goal[rows[land_at]].repeat_interleave(land.shape[1], 0)
             gains = ok & self._gains_enough(pairs[0], goals).view(land.shape[:2])
             usable = torch.where(gains.any(1, keepdim=True), gains, ok)
-            out[land_at] = land[torch.arange(land.shape[0]), self._choose(usable, land, rows[land_at])]
+            choice = self._choose(usable, land, rows[land_at])
+            escaping = ~gains.any(1) & self._escaping()
+            choice[escaping] = self._random_usable(ok[escaping])
+            out[land_at] = land[torch.arange(land.shape[0]), choice]
             found[land_at] = ok.any(1)
         if lifts is None:
             return out, found
@@ -371,6 +402,14 @@ class SearchCrawl(HeightmapCrawl):
             crawl_leg = ~found_gaining & found_crawl_leg
             out[at[crawl_leg]] = lifts[stuck[crawl_leg], choice_crawl_leg[crawl_leg]]
             lift_found[stuck] = use_other | crawl_leg
+            escaping = ~found_gaining & lift_found[stuck] & self._escaping()
+            if bool(escaping.any()):
+                # no lift leaves a gaining landing open: any leg's lift with a landing open, at random
+                candidates = torch.cat([lifts[stuck], other], 1)[escaping]
+                open_ = torch.cat([lift_ok[stuck] & ahead_ok[stuck].any(2), other_ok & other_ahead.any(2)], 1)
+                pick = self._random_usable(open_[escaping])
+                out[at[escaping]] = candidates[torch.arange(candidates.shape[0]), pick]
+                use_other[escaping] = pick >= k1
             self.other_leg_lifts += int(use_other.sum())
         found[lift_at] = lift_found
         return out, found
