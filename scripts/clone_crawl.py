@@ -11,8 +11,8 @@ Teachers (planner/baselines.py, planner/search.py):
 - ``heightmap``: the heightmap crawl, rolled out in the checkpoint's own env config (its
   decoding, so the crawl's actions mean to the actor what they meant to the env);
 - ``search``: the LP-search crawl, which asks the transition LP before it commits and steps up
-  to 0.55 m along x and ±0.2 m across (``search_env_config``; 0.45 and ±0.1 m before 25 Dec,
-  as the shipped checked clone records). The clone is written with that env config (its
+  to 0.55 m along x and ±0.2 m across (``search_env_config``; 0.45 and ±0.1 m before 25 Dec;
+  the shipped checked clone records the ranges it was cloned with). The clone is written with that env config (its
   action decoding), so it is evaluated and trained in the decoding its teacher used;
 - ``search_nearest``: the same search, but of the candidates it would take it labels the one
   nearest the actor's own action (``SearchCrawl.nearest_feasible``): the --init actor's in the
