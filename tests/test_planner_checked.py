@@ -195,7 +195,7 @@ def test_a_passing_mean_costs_one_check_and_its_lookahead_tree(lookahead, depth)
 # The shipped checked Temple-Ascent planner (deepgait_warp/policies/checked/, a clone of the LP-search
 # crawl) with the retry settings docs/results.md reports (K 64, noise 0.25, lookahead 4 x 2): floors
 # under its figures on this test's 32 episodes of held-out seed 7; the plain policy crosses neither.
-CHECKED_ESR_FLOORS = {"gaps": 0.65, "stepping_stones": 0.45}
+CHECKED_ESR_FLOORS = {"gaps": 0.8, "stepping_stones": 0.55}
 
 
 @pytest.mark.slow
