@@ -67,7 +67,7 @@ from deepgait_warp.planner.config import load_env_terrain
 from deepgait_warp.planner.env import PlannerEnv
 from deepgait_warp.planner.commands import add_retry_arguments, check_retry_arguments, checked_policy, retry_settings
 from deepgait_warp.planner.evaluate import env_config_for
-from deepgait_warp.planner.search import SearchCrawl, search_env_config
+from deepgait_warp.planner.search import search_crawl_for, search_env_config
 from deepgait_warp.planner.sections import select_sections, with_phase_budget
 from deepgait_warp.planner.terrain_view import TerrainView
 
@@ -98,7 +98,7 @@ def make_teacher(teacher, env: PlannerEnv, prefer=None):
     if callable(teacher):
         return teacher
     if teacher in ("search", "search_nearest"):
-        search = SearchCrawl(cfg.action, env.max_episode_length, cfg.episode.gap_depth_m, escape_seed=cfg.seed).bind(env)
+        search = search_crawl_for(cfg, env.max_episode_length).bind(env)
         if teacher == "search":
             return search
         if prefer is None:

@@ -31,7 +31,7 @@ from deepgait_warp.planner.config import load_env_terrain
 from deepgait_warp.planner.env import PlannerEnv
 from deepgait_warp.planner.evaluate import env_config_for
 from deepgait_warp.planner.policy import load_planner_policy
-from deepgait_warp.planner.search import SearchCrawl
+from deepgait_warp.planner.search import search_crawl_for
 from deepgait_warp.planner.sections import select_sections, with_phase_budget
 from deepgait_warp.planner.terrain_view import TerrainView
 
@@ -40,7 +40,7 @@ from deepgait_warp.planner.terrain_view import TerrainView
 def diagnose(policy, cfg, section, steps: int) -> dict:
     view = TerrainView(load_env_terrain(cfg), device=cfg.device)
     env = PlannerEnv(cfg, view=view, section=section)
-    search = SearchCrawl(cfg.action, env.max_episode_length, cfg.episode.gap_depth_m).bind(env)
+    search = search_crawl_for(cfg, env.max_episode_length).bind(env)
     names = action_names(cfg.action)
     k = num_contact_logits(cfg.action)
     obs = env.get_observations()

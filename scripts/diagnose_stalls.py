@@ -33,7 +33,7 @@ from deepgait_warp.planner.course import ENDINGS
 from deepgait_warp.planner.env import PlannerEnv
 from deepgait_warp.planner.evaluate import env_config_for
 from deepgait_warp.planner.policy import load_planner_policy
-from deepgait_warp.planner.search import (SEARCH_STEP_X_RANGE_M, SEARCH_STEP_Y_RANGE_M, SearchCrawl, goal_direction,
+from deepgait_warp.planner.search import (SEARCH_STEP_X_RANGE_M, SEARCH_STEP_Y_RANGE_M, goal_direction, search_crawl_for,
                                           search_env_config)
 from deepgait_warp.planner.sections import select_sections, with_phase_budget
 from deepgait_warp.terrain.scenario import scenario_names
@@ -68,8 +68,7 @@ def diagnose(policy, terrain: str, section_name: str, episodes: int, seed: int, 
         cfg = search_env_config(cfg, x_range, y_range)
     env = PlannerEnv(cfg, section=section)
     if search:
-        policy = SearchCrawl(cfg.action, env.max_episode_length, cfg.episode.gap_depth_m,
-                             escape_seed=seed if escape else None).bind(env)
+        policy = search_crawl_for(cfg, env.max_episode_length, escape).bind(env)
     n = env.num_envs
     running = torch.ones(n, dtype=torch.bool)
     landed, stalled = [], []                       # per phase: (N,) bool, episodes still on their first run

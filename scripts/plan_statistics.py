@@ -34,7 +34,7 @@ from deepgait_warp.planner.config import load_env_terrain
 from deepgait_warp.planner.env import PlannerEnv
 from deepgait_warp.planner.evaluate import env_config_for
 from deepgait_warp.planner.policy import load_planner_policy
-from deepgait_warp.planner.search import SEARCH_NAME, SearchCrawl, search_env_config
+from deepgait_warp.planner.search import SEARCH_NAME, search_crawl_for, search_env_config
 from deepgait_warp.planner.sections import select_sections
 from deepgait_warp.planner.support import support_margin_m
 from deepgait_warp.terrain.scenario import scenario_names
@@ -64,7 +64,7 @@ def plan_statistics(policy, terrain: str, section: str | None, envs: int, phases
     chosen = select_sections(load_env_terrain(cfg), section)[0] if section else None
     env = PlannerEnv(cfg, section=chosen)
     if search:
-        policy = SearchCrawl(cfg.action, env.max_episode_length, cfg.episode.gap_depth_m).bind(env)
+        policy = search_crawl_for(cfg, env.max_episode_length).bind(env)
     obs = env.get_observations()
     running = torch.ones(envs, dtype=torch.bool)
     shallow = []

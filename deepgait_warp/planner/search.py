@@ -102,8 +102,15 @@ def search_baseline(cfg, max_phases: int):
     """(the search crawl, the env config it runs in) for an env config ``cfg`` of a section; its
     random choices where nothing gains are seeded with the episodes' seed."""
     search_cfg = search_env_config(cfg)
-    return (SearchCrawl(search_cfg.action, max_phases, search_cfg.episode.gap_depth_m, escape_seed=cfg.seed),
-            search_cfg)
+    return search_crawl_for(search_cfg, max_phases), search_cfg
+
+
+def search_crawl_for(cfg, max_phases: int, escape: bool = True, **options) -> "SearchCrawl":
+    """The search crawl that runs in the env config ``cfg`` (its action decoding and gap depth) for
+    ``max_phases``; its random choices where nothing gains seeded with ``cfg``'s episode seed
+    (``escape`` False: the ordered choice). ``options``: ``SearchCrawl``'s other arguments."""
+    return SearchCrawl(cfg.action, max_phases, cfg.episode.gap_depth_m,
+                       escape_seed=cfg.seed if escape else None, **options)
 
 
 def search_env_config(cfg, step_x_range_m=SEARCH_STEP_X_RANGE_M, step_y_range_m=SEARCH_STEP_Y_RANGE_M):
