@@ -9,7 +9,8 @@ defaults), each name a field of ``ModelBasedConfig``, of ``PlannedBaseController
 (``support_weight``, ``lead_s``), of ``DeploymentConfig``, of the planner's ``ActionConfig`` (its
 decoding, e.g. ``foothold_edge_radius_m``) or of ``SimConfig`` (the joint PD's gains).
 Every setting runs the same episodes (starts, goals, spawn) from the same seed, the shipped planner
-deployed on the terrain, the planned-base controller; one line per setting: ESR, falls, infeasible
+deployed on the terrain (``--planner search_crawl``: the LP-search crawl in its env config, as
+``deepgait run --planner search_crawl``), the planned-base controller; one line per setting: ESR, falls, infeasible
 endings, time-outs, LP rejections per episode.
 """
 
@@ -67,8 +68,9 @@ def build_controller(setting: dict[str, dict]) -> PlannedBaseController:
     return PlannedBaseController(mb, **setting["controller"])
 
 
-def run_setting(setting: dict[str, dict], terrain: str, section_name: str, episodes: int, seed: int) -> dict:
-    from deepgait_warp.deployment.evaluate import run_row
+def run_setting(setting: dict[str, dict], terrain: str, section_name: str, episodes: int, seed: int,
+                planner_name: str = "policy") -> dict:
+    from deepgait_warp.deployment.evaluate import planner_env_config, planner_for, run_row
     from deepgait_warp.planner.config import load_env_terrain
     from deepgait_warp.planner.evaluate import env_config_for
     from deepgait_warp.planner.policy import load_planner_policy
@@ -76,7 +78,7 @@ def run_setting(setting: dict[str, dict], terrain: str, section_name: str, episo
     from deepgait_warp.planner.terrain_view import TerrainView
 
     planner = load_planner_policy(deployed_planner_path(None, terrain))
-    cfg = env_config_for(planner.meta, terrain, episodes, seed)
+    cfg = planner_env_config(planner_name, env_config_for(planner.meta, terrain, episodes, seed))
     if setting["action"]:
         cfg = dataclasses.replace(cfg, action=dataclasses.replace(cfg.action, **setting["action"]))
     terr = load_env_terrain(cfg)
@@ -86,6 +88,7 @@ def run_setting(setting: dict[str, dict], terrain: str, section_name: str, episo
     else:
         (section,) = select_sections(terr, section_name)
         budget = phase_budget(section, ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)
+    planner = planner_for(planner_name, planner, cfg.action, budget, ep.gap_depth_m)
     controller = build_controller(setting)
     ccfg = ControllerEnvConfig()
     if setting["sim"]:
@@ -101,6 +104,8 @@ def main() -> int:
     ap.add_argument("--section", default="stairs_down", help="a section of the terrain, or none: its own episodes")
     ap.add_argument("--episodes", type=int_at_least(1), default=64)
     ap.add_argument("--seed", type=int_at_least(0), default=11)
+    ap.add_argument("--planner", choices=("policy", "search_crawl"), default="policy",
+                    help="the shipped planner (policy) or the LP-search crawl")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("settings", nargs="+")
     args = ap.parse_args()
@@ -110,7 +115,7 @@ def main() -> int:
         rows = []
         for text, setting in zip(args.settings, parsed):
             with quiet_stdout(True):
-                row = run_setting(setting, args.terrain, args.section, args.episodes, args.seed)
+                row = run_setting(setting, args.terrain, args.section, args.episodes, args.seed, args.planner)
             rows.append({"setting": text, **row})
             print(f"{text:<50} ESR {100 * row['esr']:5.1f} %  fell {100 * row['fell_rate']:5.1f} %  infeasible "
                   f"{100 * row['infeasible_rate']:5.1f} %  time-out {100 * row['time_out_rate']:5.1f} %  "

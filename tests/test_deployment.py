@@ -287,6 +287,9 @@ def test_a_deployed_search_crawl_plans_against_the_robots_measured_phases_and_th
     penv = PlannerEnv(cfg)
     search = planner_for("search_crawl", None, cfg.action, 10, cfg.episode.gap_depth_m)
     assert isinstance(search, SearchCrawl)
+    # deployed with the gait the controller carries (planner/search.py: DEPLOYED_SEARCH_OPTIONS)
+    assert search.lead_m == 0.2 and search.side_lead_max_m == 0.0 and search.turn_rad == 0.25
+    assert torch.allclose(search.stance_offsets[:, 1].abs(), torch.full((4,), 0.157), atol=1e-3)
     h, lp_cases = _deploy_bound_planner(search, cfg, penv)
     assert search.lp_cases > 10 * int(h.phases_used.sum())   # candidates and look ahead, not one check per phase
     assert lp_cases >= search.lp_cases

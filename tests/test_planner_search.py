@@ -97,6 +97,28 @@ def test_the_search_turns_towards_the_goal_and_lands_on_the_cell_it_chose():
     assert torch.allclose(landed[inside], (before + rotate_xy_by_yaw(steps, yaw))[inside], atol=1e-4)
 
 
+def test_the_deployed_gait_lays_its_feet_wider_and_leads_along_the_heading_only():
+    """``stance_half_width_m`` widens the nominal stance; ``side_lead_max_m`` 0 leads a landing foot
+    along the base heading however far the goal lies to the side (DEPLOYED_SEARCH_OPTIONS)."""
+    env, usual = _env(lambda prev, nxt: torch.ones(prev.num, dtype=torch.bool), n=16, seed=3)
+    wide = SearchCrawl(env.cfg.action, env.max_episode_length, env.cfg.episode.gap_depth_m, lead_m=0.2,
+                       stance_half_width_m=0.157, side_lead_max_m=0.0).bind(env)
+    state = env.get_observations()["state"]
+    goal_dir = state[:, 24:26]
+    assert bool((goal_dir[:, 1].abs() > 0.2).any())                 # some goals lie well to the side
+    n = state.shape[0]
+    feet_y = torch.zeros(n, 4, 3)                                   # a level base over a centred stance
+    flat = state.clone()
+    flat[:, 0:3] = torch.tensor([0.0, 0.0, -1.0])                   # gravity straight down the base z
+    for leg in range(4):
+        side = 1.0 if leg in (0, 2) else -1.0                        # LF, LH on the left
+        nominal = wide.nominal_foothold(flat, feet_y, leg)
+        assert torch.allclose(nominal[:, 1], torch.full((n,), side * 0.157), atol=1e-5)
+        assert torch.allclose(nominal[:, 0], wide.stance_offsets[leg, 0] + 0.2 * goal_dir[:, 0], atol=1e-5)
+        towards_goal = usual.nominal_foothold(flat, feet_y, leg)
+        assert torch.allclose(towards_goal[:, 1], usual.stance_offsets[leg, 1] + usual.lead_m * goal_dir[:, 1], atol=1e-5)
+
+
 def test_where_the_lp_refuses_every_turn_the_search_goes_straight():
     env, search = _env(lambda prev, nxt: wrap_angle(nxt.yaw - prev.yaw).abs() < 1e-4, n=16, seed=3, turn_rad=0.1)
     assert bool((_heading_error(env).abs() > 1e-3).all())

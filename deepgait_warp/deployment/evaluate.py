@@ -42,7 +42,7 @@ def planner_for(name: str, policy, action_cfg, budget: int, gap_depth_m: float):
     """The planner callable of a --planner name (``action_cfg``: the decoding it runs in,
     ``planner_env_config``'s)."""
     from deepgait_warp.planner.baselines import HeightmapCrawl, ScriptedCrawl
-    from deepgait_warp.planner.search import SearchCrawl
+    from deepgait_warp.planner.search import DEPLOYED_SEARCH_OPTIONS, SearchCrawl
 
     if name == "policy":
         return policy
@@ -51,7 +51,7 @@ def planner_for(name: str, policy, action_cfg, budget: int, gap_depth_m: float):
     if name == "scripted_crawl":
         return ScriptedCrawl(action_cfg, budget)
     if name == "search_crawl":
-        return SearchCrawl(action_cfg, budget, gap_depth_m)
+        return SearchCrawl(action_cfg, budget, gap_depth_m, **DEPLOYED_SEARCH_OPTIONS)
     raise UserInputError(f"--planner: unknown planner {name!r}; expected one of {', '.join(PLANNERS)}")
 
 

@@ -117,15 +117,22 @@ def _yaw_frame_from_base(state: torch.Tensor, vectors_b: torch.Tensor) -> torch.
 
 class HeightmapCrawl(ScriptedCrawl):
     def __init__(self, action_cfg: ActionConfig, max_phases: int, gap_depth_m: float, map_resolution_m: float = 0.04,
-                 lead_m: float = LEAD_M):
+                 lead_m: float = LEAD_M, stance_half_width_m: float | None = None,
+                 side_lead_max_m: float | None = None):
+        """``stance_half_width_m``: the nominal stance's feet this far left and right of its centre
+        line (m); None: the "reach" stance's (0.116 m). ``side_lead_max_m``: the lead's component
+        across the base heading clipped to this (m); None: the lead points at the goal."""
         super().__init__(action_cfg, max_phases)
         self.lead_m = lead_m
+        self.side_lead_max_m = side_lead_max_m
         self.gap_depth_m = gap_depth_m
         self.res = map_resolution_m
         xs = torch.arange(action_cfg.foot_step_x_range_m[0], action_cfg.foot_step_x_range_m[1] + 1e-6, SEARCH_PITCH_M)
         ys = torch.arange(action_cfg.foot_step_y_range_m[0], action_cfg.foot_step_y_range_m[1] + 1e-6, SEARCH_PITCH_M)
         self.candidates = torch.cartesian_prod(xs, ys)  # (C,2) steps in the base yaw frame
         stance = start_stance_feet_xy("reach").float()
+        if stance_half_width_m is not None:
+            stance[:, 1] = torch.sign(stance[:, 1]) * stance_half_width_m
         self.stance_offsets = stance - stance.mean(0)  # (4,2) feet around their centroid
 
     def landing_steps(self, obs, leg: int, nominal_xy: torch.Tensor) -> torch.Tensor:
@@ -137,10 +144,12 @@ class HeightmapCrawl(ScriptedCrawl):
     def nominal_foothold(self, state: torch.Tensor, feet_y: torch.Tensor, leg: int) -> torch.Tensor:
         """(N,2) where ``leg`` would land (base yaw frame, relative to the base; m): its place in the
         stance, laid on the plane the base is tilted to around the feet's centroid, ``lead_m``
-        ahead towards the goal."""
+        ahead towards the goal (its sideways part at most ``side_lead_max_m``)."""
         n = state.shape[0]
-        goal_dir = state[:, 24:26]
-        offset_b = torch.cat([self.stance_offsets[leg].expand(n, 2) + self.lead_m * goal_dir, torch.zeros(n, 1)], -1)
+        lead = self.lead_m * state[:, 24:26]                           # towards the goal, base frame
+        if self.side_lead_max_m is not None:
+            lead = torch.stack([lead[:, 0], lead[:, 1].clamp(-self.side_lead_max_m, self.side_lead_max_m)], -1)
+        offset_b = torch.cat([self.stance_offsets[leg].expand(n, 2) + lead, torch.zeros(n, 1)], -1)
         return feet_y[..., :2].mean(1) + _yaw_frame_from_base(state, offset_b[:, None])[:, 0, :2]
 
     def landing_grid(self, obs, leg: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

@@ -61,6 +61,7 @@ import torch
 from deepgait_warp.frames import rotate_xy_by_yaw, wrap_angle
 from deepgait_warp.planner.actions import action_value, decode_actions, normalised_action
 from deepgait_warp.robot.anymal_b import LEG_NAMES
+from deepgait_warp.robot.reach import start_stance_feet_xy
 from deepgait_warp.planner.baselines import CRAWL_ORDER, HeightmapCrawl, baseline_env_config
 from deepgait_warp.planner.config import ActionConfig
 from deepgait_warp.planner.observations import observe_phases
@@ -89,6 +90,15 @@ SEARCH_LOWERED_BASE = -1.0
 # A lift counts as leaving a landing open only where that landing moves its foot at least this far
 # (m) towards the goal; where no leg's lift does, any feasible landing counts (module doc).
 SEARCH_MIN_GAIN_M = 0.05
+
+
+# The search's gait in physics (``deepgait run --planner search_crawl``): the planned-base
+# controller tips over on its default gait, whose feet are laid on the narrow reach stance (0.23 m
+# between left and right feet) 0.3 m ahead *towards the goal*, so that a robot heading off its goal
+# crab-walks with a foot landing near its centre line. Deployed, the feet are laid on the HFE
+# stance (0.31 m apart) 0.2 m ahead along the heading only, and the base turns towards the goal
+# faster (docs/deployment.md, "The search in physics").
+DEPLOYED_SEARCH_OPTIONS = {"stance_half_width_m": float(start_stance_feet_xy("hfe")[0, 1]), "lead_m": 0.2, "side_lead_max_m": 0.0, "turn_rad": 0.25}
 
 
 def goal_direction(position: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
@@ -150,10 +160,13 @@ class SearchCrawl(HeightmapCrawl):
                  base_moves=BASE_MOVES, slow_t_switch: float = 0.5, lead_m: float = SEARCH_LEAD_M,
                  turn_rad: float = SEARCH_TURN_RAD, min_gain_m: float = SEARCH_MIN_GAIN_M,
                  lowered_base: float | None = SEARCH_LOWERED_BASE,
-                 escape_seed: int | None = 0):
+                 escape_seed: int | None = 0, stance_half_width_m: float | None = None,
+                 side_lead_max_m: float | None = None):
         """``escape_seed``: the seed of the random choices where no candidate gains (module doc);
-        None: the first feasible one in order, as without the rule."""
-        super().__init__(action_cfg, max_phases, gap_depth_m, lead_m=lead_m)
+        None: the first feasible one in order, as without the rule. ``stance_half_width_m``,
+        ``side_lead_max_m``: as ``HeightmapCrawl``'s (``DEPLOYED_SEARCH_OPTIONS``)."""
+        super().__init__(action_cfg, max_phases, gap_depth_m, lead_m=lead_m, stance_half_width_m=stance_half_width_m,
+                         side_lead_max_m=side_lead_max_m)
         self.turn_rad = turn_rad
         self.escape = None if escape_seed is None else torch.Generator().manual_seed(escape_seed)
         self.min_gain_m = min_gain_m
