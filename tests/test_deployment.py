@@ -412,7 +412,55 @@ def test_run_records_a_gif_and_a_trajectory_file(tmp_path, capsys):
     t, n = data["time_s"].shape[0], 2
     assert data["base_pos_w"].shape == (t, n, 3) and data["contacts"].shape == (t, n, 4) and t > 100
     assert np.all(np.diff(data["time_s"]) > 0)
+    assert int(data["terrain_seed"]) == 0
+    # the plot command reads it back: one robot's walk over the terrain
+    png = tmp_path / "rec" / "walk_robot1.png"
+    assert main(["plot", "trajectory", "--file", str(npz), "--robot", "1", "--out", str(png)]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
     assert not list(tmp_path.rglob("*.tmp*"))
+
+
+def test_plot_trajectory_refuses_what_is_not_a_trajectory_file(tmp_path, capsys):
+    import numpy as np
+
+    other = tmp_path / "other.npz"
+    np.savez(other, x=np.zeros(3))
+    for path, message in ((tmp_path / "missing.npz", "is not a trajectory file (.npz, written by deepgait run"),
+                          (other, "is not a trajectory file of version")):
+        assert main(["plot", "trajectory", "--file", str(path), "--out", str(tmp_path / "p.png")]) == 2
+        assert message in capsys.readouterr().err
+    assert main(["plot", "trajectory", "--file", str(other), "--out", str(tmp_path / "p.jpg")]) == 2
+    assert "--out: " in capsys.readouterr().err and not list(tmp_path.glob("p.*"))
+
+
+def test_a_measured_episode_has_one_phase_per_held_touchdown():
+    """``measured_episode``: a foot counts as touched down once its contact holds for
+    TOUCHDOWN_HOLD_S; a brush of the ground in a swing does not; samples after the episode ended
+    (a respawned robot) are left out."""
+    import numpy as np
+
+    from deepgait_warp.deployment.outcomes import REACHED
+    from deepgait_warp.deployment.recording import TOUCHDOWN_HOLD_S, measured_episode
+
+    t = 40
+    dt = TOUCHDOWN_HOLD_S / 5
+    contacts = np.ones((t, 1, 4), bool)
+    contacts[5:15, 0, 2] = False        # LH swings, touches down at 15 and holds
+    contacts[20:30, 0, 0] = False       # LF swings ...
+    contacts[24, 0, 0] = True           # ... brushing the ground once on the way
+    running = np.ones((t, 1), bool)
+    running[36:] = False                # ended; what follows is a respawn
+    contacts[37, 0, 1] = False
+    feet = np.zeros((t, 1, 4, 3))
+    feet[..., 2] = 0.031
+    feet[15:, 0, 2, 0] = 0.3            # LH's new foothold
+    data = {"time_s": np.arange(t) * dt, "base_pos_w": np.zeros((t, 1, 3)), "feet_w": feet,
+            "contacts": contacts, "running": running, "goal_w": np.ones((1, 3)), "outcome": np.array([REACHED])}
+    run = measured_episode(data, 0, foot_radius_m=0.031)
+    landings = [np.flatnonzero(p["landing"]).tolist() for p in run["phases"][1:]]
+    assert landings == [[2], [0]] and run["outcome"] == "reached"
+    assert run["phases"][1]["feet"][2, 0] == 0.3 and abs(run["phases"][1]["feet"][2, 2]) < 1e-9
+    assert run["phases"][0]["config"] == "4"
 
 
 @pytest.mark.parametrize("flag, value, message", [

@@ -65,6 +65,34 @@ def register(subparsers) -> None:
     p.set_defaults(func=cmd_run)
 
 
+def register_plot(subparsers) -> None:
+    p = subparsers.add_parser("trajectory", help="one deployed robot's walk (deepgait run --trajectory) drawn "
+                                                 "top-down on the terrain, its measured footholds (PNG)")
+    p.add_argument("--file", required=True, help="a trajectory file written by deepgait run --trajectory FILE.npz")
+    p.add_argument("--robot", type=int_at_least(0), default=0, help="the robot (episode) to draw (default 0)")
+    p.add_argument("--out", required=True, help="the .png file to write")
+    p.set_defaults(func=cmd_plot_trajectory)
+
+
+def cmd_plot_trajectory(args) -> int:
+    from deepgait_warp.deployment.recording import load_trajectory, measured_episode
+    from deepgait_warp.planner.plot import draw_plan
+    from deepgait_warp.planner.terrain_view import TerrainView
+    from deepgait_warp.robot.anymal_b import ANYMAL_B
+    from deepgait_warp.terrain import load_terrain
+
+    out = _writable(args.out, ".png", "--out")
+    data = load_trajectory(args.file)
+    run = measured_episode(data, args.robot, ANYMAL_B.foot_radius_m)
+    terrain = load_terrain(str(data["terrain"]), int(data.get("terrain_seed", 0)))
+    run["view"] = TerrainView(terrain)
+    touchdowns = len(run["phases"]) - 1
+    draw_plan(run, out, title=f"{Path(args.file).name}, robot {args.robot} in physics: {touchdowns} measured "
+                              f"touchdowns, {run['outcome']}")
+    print(f"wrote {out}")
+    return 0
+
+
 def _controller_policy(path: str | None):
     if path is None:
         return None

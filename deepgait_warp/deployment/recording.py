@@ -19,7 +19,11 @@ Trajectory file (version ``TRAJECTORY_VERSION``; T recorded steps, N robots):
     target_contacts (T, N, 4) the plan's target contacts
     running       (T, N)      the episode had not ended
     goal_w (N, 3), outcome (N,), plan_footholds (N, P, 4, 3), plan_contacts (N, P, 4),
-    plan_durations (N, P), plan_phases_written (N,), terrain (), version ()
+    plan_durations (N, P), plan_phases_written (N,), terrain (), terrain_seed (), version ()
+
+``measured_episode`` turns one robot's trajectory into the episode format ``planner/plot.py``
+draws (``deepgait plot trajectory``): one entry per measured touchdown, with the base and feet
+where the simulator had them.
 """
 
 from __future__ import annotations
@@ -64,8 +68,62 @@ class TrajectoryRecorder:
         data.update(goal_w=h.goal.cpu().numpy(), outcome=h.outcome.cpu().numpy(),
                     plan_footholds=plan.footholds.cpu().numpy(), plan_contacts=plan.contacts.cpu().numpy(),
                     plan_durations=plan.durations.cpu().numpy(), plan_phases_written=h.written.cpu().numpy(),
-                    terrain=np.array(terrain), version=np.array(TRAJECTORY_VERSION))
+                    terrain=np.array(terrain), terrain_seed=np.array(int(h.planner_cfg.terrain_seed)),
+                    version=np.array(TRAJECTORY_VERSION))
         with atomic_path(path) as tmp, open(tmp, "wb") as f:
             np.savez_compressed(f, **data)
         return path
 
+
+
+# A foot counts as touched down once its measured contact has held this long (s): a foot that
+# brushes the ground in its swing is not a foothold.
+TOUCHDOWN_HOLD_S = 0.1
+
+
+def load_trajectory(path: str | Path) -> dict:
+    """The arrays of a trajectory file (module doc), checked to be one."""
+    path = Path(path)
+    if path.suffix != ".npz" or not path.is_file():
+        raise UserInputError(f"--file: {str(path)!r} is not a trajectory file (.npz, written by deepgait run --trajectory)")
+    with np.load(path) as f:
+        data = {k: f[k] for k in f.files}
+    if int(data.get("version", -1)) != TRAJECTORY_VERSION or "base_pos_w" not in data:
+        raise UserInputError(f"--file: {str(path)!r} is not a trajectory file of version {TRAJECTORY_VERSION}")
+    return data
+
+
+def measured_episode(data: dict, robot: int, foot_radius_m: float) -> dict:
+    """Robot ``robot``'s episode of a loaded trajectory file as ``planner/plot.py``'s episode dict
+    (without its terrain ``view``): the first recorded instant, then one phase per measured
+    touchdown (``TOUCHDOWN_HOLD_S``) while the episode ran; feet as contact points (sphere centres
+    less ``foot_radius_m``); the outcome's name."""
+    from deepgait_warp.deployment.outcomes import OUTCOME_NAMES
+    from deepgait_warp.planner.plot import LEGS
+
+    n = data["base_pos_w"].shape[1]
+    if not 0 <= robot < n:
+        raise UserInputError(f"--robot: {robot} is not a robot of the file; expected 0 to {n - 1}")
+    running = data["running"][:, robot].astype(bool)
+    steps = int(running.sum()) if not running.all() else running.shape[0]
+    base = data["base_pos_w"][:steps, robot]
+    feet = data["feet_w"][:steps, robot].copy()
+    feet[..., 2] -= foot_radius_m
+    contacts = data["contacts"][:steps, robot].astype(bool)
+    dt = float(np.median(np.diff(data["time_s"]))) if data["time_s"].shape[0] > 1 else 0.02
+    hold = max(1, int(round(TOUCHDOWN_HOLD_S / dt)))
+
+    def phase(i: int, landing: np.ndarray) -> dict:
+        swinging = [leg for leg, c in zip(LEGS, contacts[i]) if not c]
+        config = "4" if not swinging else "".join(f"-{leg}" for leg in swinging)
+        return {"position": base[i], "feet": feet[i], "contacts": contacts[i], "config": config, "landing": landing}
+
+    phases = [phase(0, np.zeros(4, bool))]
+    for i in range(1, steps - hold + 1):
+        # a touchdown: no contact at i-1, contact held from i for ``hold`` samples
+        landing = ~contacts[i - 1] & contacts[i:i + hold].all(0)
+        if landing.any():
+            at = min(i + hold - 1, steps - 1)               # where the foot stands once it holds
+            phases.append(phase(at, landing))
+    outcome = OUTCOME_NAMES.get(int(data["outcome"][robot]), "unknown")
+    return {"phases": phases, "goal": data["goal_w"][robot], "outcome": outcome}
