@@ -75,7 +75,6 @@ class TrajectoryRecorder:
         return path
 
 
-
 # A foot counts as touched down once its measured contact has held this long (s): a foot that
 # brushes the ground in its swing is not a foothold.
 TOUCHDOWN_HOLD_S = 0.1

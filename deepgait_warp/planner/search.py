@@ -98,7 +98,8 @@ SEARCH_MIN_GAIN_M = 0.05
 # crab-walks with a foot landing near its centre line. Deployed, the feet are laid on the HFE
 # stance (0.31 m apart) 0.2 m ahead along the heading only, and the base turns towards the goal
 # faster (docs/deployment.md, "The search in physics").
-DEPLOYED_SEARCH_OPTIONS = {"stance_half_width_m": float(start_stance_feet_xy("hfe")[0, 1]), "lead_m": 0.2, "side_lead_max_m": 0.0, "turn_rad": 0.25}
+DEPLOYED_SEARCH_OPTIONS = {"stance_half_width_m": float(start_stance_feet_xy("hfe")[0, 1]), "lead_m": 0.2,
+                           "side_lead_max_m": 0.0, "turn_rad": 0.25}
 
 
 def goal_direction(position: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
