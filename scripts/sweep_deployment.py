@@ -6,7 +6,8 @@
 
 Each positional argument is one setting: comma-separated ``name=value`` pairs (``-`` for the
 defaults), each name a field of ``ModelBasedConfig``, of ``PlannedBaseController``
-(``support_weight``, ``lead_s``), of ``DeploymentConfig``, of the planner's ``ActionConfig`` (its
+(``support_weight``, ``lead_s``), of the LP-search crawl's options (``SEARCH_FIELDS``, over
+``DEPLOYED_SEARCH_OPTIONS``; with ``--planner search_crawl``), of ``DeploymentConfig``, of the planner's ``ActionConfig`` (its
 decoding, e.g. ``foothold_edge_radius_m``) or of ``SimConfig`` (the joint PD's gains).
 Every setting runs the same episodes (starts, goals, spawn) from the same seed, the shipped planner
 deployed on the terrain (``--planner search_crawl``: the LP-search crawl in its env config, as
@@ -34,13 +35,15 @@ from deepgait_warp.planner.config import ActionConfig
 from deepgait_warp.sim.world import SimConfig
 
 CONTROLLER_FIELDS = ("support_weight", "lead_s")
+SEARCH_FIELDS = ("t_elapsed_s", "t_switch_s", "lead_m", "stance_half_width_m", "side_lead_max_m", "turn_rad", "min_gain_m",
+                 "slow_t_switch", "lowered_base")
 TABLES = {"model_based": ModelBasedConfig, "deployment": DeploymentConfig, "action": ActionConfig, "sim": SimConfig}
 
 
 def parse_setting(text: str) -> dict[str, dict]:
     """``name=value,...`` -> {"model_based": {...}, "controller": {...}, "deployment": {...}, "action": {...},
     "sim": {...}}."""
-    out: dict[str, dict] = {"model_based": {}, "controller": {}, "deployment": {}, "action": {}, "sim": {}}
+    out: dict[str, dict] = {"model_based": {}, "controller": {}, "search": {}, "deployment": {}, "action": {}, "sim": {}}
     if text == "-":
         return out
     fields = {table: {f.name: f.type for f in dataclasses.fields(cls)} for table, cls in TABLES.items()}
@@ -48,12 +51,12 @@ def parse_setting(text: str) -> dict[str, dict]:
         key, sep, value = item.partition("=")
         if not sep:
             raise UserInputError(f"setting {item!r}: expected name=value")
-        if key in CONTROLLER_FIELDS:
-            out["controller"][key] = float(value)
+        if key in CONTROLLER_FIELDS or key in SEARCH_FIELDS:
+            out["controller" if key in CONTROLLER_FIELDS else "search"][key] = float(value)
             continue
         table = next((t for t, names in fields.items() if key in names), None)
         if table is None:
-            allowed = sorted({*CONTROLLER_FIELDS, *(n for names in fields.values() for n in names)})
+            allowed = sorted({*CONTROLLER_FIELDS, *SEARCH_FIELDS, *(n for names in fields.values() for n in names)})
             raise UserInputError(f"setting {key!r} is not a field; expected one of {', '.join(allowed)}")
         kind = fields[table][key]
         out[table][key] = (value if kind in (str, "str") else int(value) if kind in (int, "int")
@@ -88,7 +91,9 @@ def run_setting(setting: dict[str, dict], terrain: str, section_name: str, episo
     else:
         (section,) = select_sections(terr, section_name)
         budget = phase_budget(section, ep.max_phases, ep.goal_distance_range_m, ep.success_radius_m)
-    planner = planner_for(planner_name, planner, cfg.action, budget, ep.gap_depth_m)
+    if setting["search"] and planner_name != "search_crawl":
+        raise UserInputError(f"settings {', '.join(setting['search'])} are the search's: need --planner search_crawl")
+    planner = planner_for(planner_name, planner, cfg.action, budget, ep.gap_depth_m, setting["search"])
     controller = build_controller(setting)
     ccfg = ControllerEnvConfig()
     if setting["sim"]:

@@ -212,6 +212,82 @@ def test_a_proposal_rejected_from_the_measured_phase_is_checked_on_the_plan_near
     assert h.reference_accepts.tolist() == [1, 1, 0]
 
 
+def test_a_planner_bound_to_the_lp_plans_again_under_the_planned_base_where_the_measured_one_is_refused():
+    """A planner that plans against the LP and found nothing from the measured phase plans again from
+    the measured feet under the planned base (within reference_tolerance_m); its proposal, feasible
+    from there, is taken and counted. Farther off, or with replan_from_reference off, nothing."""
+    import dataclasses
+
+    from deepgait_warp.deployment.config import DeploymentConfig
+    from deepgait_warp.planner.actions import action_dim
+    from deepgait_warp.transition_status import FEASIBLE
+
+    def from_plan_only(prev, nxt):   # feasible only from a base exactly where the plan put it
+        near = torch.cdist(prev.position.double(), planned.position.double()).min(dim=1).values < 1e-6
+        return torch.where(near, FEASIBLE, LP_INFEASIBLE)
+
+    class Bound:
+        def __init__(self, action_cfg):
+            self.action_cfg, self.contexts = action_cfg, []
+
+        def bind(self, context):
+            self.contexts.append(context)
+            return self
+
+        def __call__(self, obs):
+            return torch.zeros(obs["state"].shape[0], action_dim(self.action_cfg))
+
+    h = _hierarchy(n=3, transition=from_plan_only)
+    h.planner_policy = planner = Bound(h.planner_cfg.action)
+    planned = h.planned.clone()
+    tol = h.cfg.reference_tolerance_m
+    shift = torch.stack([torch.tensor([0.5 * tol, 0.9 * tol, 1.5 * tol]), torch.zeros(3), torch.zeros(3)], 1)
+    measured = dataclasses.replace(planned.clone(), position=planned.position + shift.to(planned.position))
+    proposal = planned.clone()
+    accepted = h._replan_from_reference(planned, measured, measured, proposal, torch.zeros(3, dtype=torch.bool),
+                                        torch.arange(3))
+    assert accepted.tolist() == [True, True, False]
+    assert h.reference_accepts.tolist() == [1, 1, 0]
+    (context,) = planner.contexts
+    assert torch.equal(context.phase.position, planned.position[:2])      # the planned base ...
+    assert torch.equal(context.phase.feet, measured.feet[:2])              # ... over the measured feet
+    # the zero action's proposal (all feet down) replaced the refused one; the far robot's is untouched
+    assert bool(proposal.contacts[:2].all()) and torch.equal(proposal.position[2], planned.position[2])
+    # In the replan loop: refused everywhere, the planner is bound twice per replan (measured, then
+    # planned base); with the option off once.
+    for on in (True, False):
+        h = _hierarchy(n=2, transition=lambda prev, nxt: torch.full((prev.num,), LP_INFEASIBLE, dtype=torch.long),
+                       deploy_cfg=DeploymentConfig(replan_from_reference=on))
+        h.planner_policy = planner = Bound(h.planner_cfg.action)
+        assert h.run()["outcome"].tolist() == [INFEASIBLE, INFEASIBLE]
+        assert len(planner.contexts) == (2 if on else 1) * h.replan_calls
+
+
+def test_a_row_restarts_a_planners_own_random_draws_for_physics_and_for_the_planner_only_run():
+    """The planner-only ESR beside a physics row walks the same episodes with the same draws: a
+    planner with random choices of its own (the search's escapes) is reseeded before each run."""
+    from deepgait_warp.controller.planned_base import PlannedBaseController
+    from deepgait_warp.deployment.evaluate import run_row
+    from deepgait_warp.planner.baselines import zero_actions
+    from deepgait_warp.planner.config import default_config
+    from deepgait_warp.planner.env import PlannerEnv
+
+    cfg = default_config("flat_world", num_envs=2, seed=3)
+    stand = zero_actions(cfg.action)
+    calls = []
+
+    class Reseeded:
+        def reseed(self):
+            calls.append(len(calls))
+
+        def __call__(self, obs):
+            return stand(obs)
+
+    penv = PlannerEnv(cfg)
+    row = run_row(Reseeded(), PlannedBaseController(), cfg, penv.view, None, 2, 3)
+    assert len(calls) == 2 and row["planner_only_esr"] == 0.0
+
+
 def test_each_terrain_is_deployed_with_its_planner_and_temple_ascent_with_the_random_stairs_one(tmp_path):
     from deepgait_warp.deployment.config import deployed_planner_path
     from deepgait_warp.errors import UserInputError
@@ -260,10 +336,10 @@ def _deploy_bound_planner(planner, cfg, penv, steps: int = 150):
     h = Hierarchy(planner, PlannedBaseController(), cfg, penv.view, transition, penv.phase.clone(), penv.goal.clone(),
                   10, seed=4)
     for _ in range(steps):
-        before = h.phases_used.clone()
+        before, binds = h.phases_used.clone(), len(bound)
         h.step()
-        if bound and bool((h.phases_used > before).any()):
-            context = bound[-1]
+        if len(bound) > binds and bool((h.phases_used > before).any()):
+            context = bound[binds]          # the step's first: its robots as measured
             rows = (h.phases_used > before).nonzero().squeeze(1)
             assert isinstance(context, PlanningContext) and context.num_envs == rows.numel()
             # its phases are the robots' as measured when they entered their phase
@@ -602,3 +678,40 @@ def test_the_sweep_script_starts_from_the_deployed_controllers_defaults():
     assert changed.cfg.swing_horizontal_share == deployed.cfg.swing_horizontal_share
     with pytest.raises(UserInputError, match="'moon' is not a field; expected one of"):
         sweep.parse_setting("moon=1")
+    # the search's own options, over the deployed ones
+    search = sweep.parse_setting("t_switch_s=0.4,lead_m=0.15")["search"]
+    assert search == {"t_switch_s": 0.4, "lead_m": 0.15}
+
+
+def _script(name: str):
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_rejection_diagnosis_puts_back_one_planned_quantity_at_a_time():
+    import dataclasses
+
+    from deepgait_warp.planner.state import PhaseBatch
+
+    diagnose = _script("diagnose_deployment_rejections")
+
+    def phase(v: float) -> PhaseBatch:
+        return PhaseBatch(euler=torch.full((2, 3), v), position=torch.full((2, 3), v), velocity=torch.full((2, 3), v),
+                          feet=torch.full((2, 4, 3), v), contacts=torch.ones(2, 4, dtype=torch.bool),
+                          t_elapsed=torch.full((2,), v), t_switch=torch.full((2,), v))
+
+    measured, planned = phase(1.0), phase(2.0)
+    parts = {"position": {"position"}, "height": {"position"}, "velocity": {"velocity"}, "euler": {"euler"},
+             "feet": {"feet"}, "base": {"position", "euler", "velocity"}}
+    assert set(parts) == set(diagnose.FIXES)
+    for name, changed in parts.items():
+        out = diagnose._swap(measured, planned, name)
+        for f in dataclasses.fields(PhaseBatch):
+            assert torch.equal(getattr(out, f.name), getattr(measured, f.name)) == (f.name not in changed), (name, f.name)
+    height = diagnose._swap(measured, planned, "height").position
+    assert torch.equal(height[:, :2], measured.position[:, :2]) and torch.equal(height[:, 2], planned.position[:, 2])

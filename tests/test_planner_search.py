@@ -119,6 +119,29 @@ def test_the_deployed_gait_lays_its_feet_wider_and_leads_along_the_heading_only(
         assert torch.allclose(towards_goal[:, 1], usual.stance_offsets[leg, 1] + usual.lead_m * goal_dir[:, 1], atol=1e-5)
 
 
+def test_t_elapsed_s_and_t_switch_s_time_every_proposed_phase_but_the_slow_lifts():
+    """``t_elapsed_s``, ``t_switch_s`` set each proposal's timing; the slow lifts keep their own
+    t_switch. Without them the phases are timed by the action ranges' middle."""
+    env, timed = _env(lambda prev, nxt: torch.ones(prev.num, dtype=torch.bool), n=8, seed=3, t_elapsed_s=0.25,
+                      t_switch_s=0.55)
+    names = action_names(env.cfg.action)
+    te, ts = names.index("t_elapsed"), names.index("t_switch")
+    obs = env.get_observations()
+    for _ in range(4):                      # lifts and landings
+        a = timed(obs)
+        elapsed = action_value(a[:, te], env.cfg.action.t_elapsed_range_s)
+        switch = action_value(a[:, ts], env.cfg.action.t_switch_range_s)
+        slow = torch.isclose(a[:, ts], torch.full_like(a[:, ts], timed.slow_t_switch))
+        assert torch.allclose(elapsed, torch.full_like(elapsed, 0.25), atol=1e-5)
+        assert torch.allclose(switch[~slow], torch.full_like(switch[~slow], 0.55), atol=1e-5)
+        obs, _, dones, _ = env.step(a)
+        assert not dones.any()
+    env2, usual = _env(lambda prev, nxt: torch.ones(prev.num, dtype=torch.bool), n=8, seed=3)
+    a = usual(env2.get_observations())
+    middle = sum(env2.cfg.action.t_elapsed_range_s) / 2
+    assert torch.allclose(action_value(a[:, te], env2.cfg.action.t_elapsed_range_s), torch.full((8,), middle), atol=1e-5)
+
+
 def test_where_the_lp_refuses_every_turn_the_search_goes_straight():
     env, search = _env(lambda prev, nxt: wrap_angle(nxt.yaw - prev.yaw).abs() < 1e-4, n=16, seed=3, turn_rad=0.1)
     assert bool((_heading_error(env).abs() > 1e-3).all())
@@ -405,3 +428,14 @@ def test_on_the_stepping_stones_the_search_moves_on_where_a_foot_would_step_in_p
     # none without (docs/results.md)
     assert moving_on["esr"] >= 6 / 12 and moving_on["esr"] > in_place["esr"], (moving_on, in_place)
     assert moving_on["infeasible_rate"] <= 0.1, moving_on
+
+
+def test_reseed_restarts_the_escape_draws():
+    """Two runs of the same episodes (physics, then the planner-only MDP) draw the same escapes."""
+    _, search = _env(lambda prev, nxt: torch.ones(prev.num, dtype=torch.bool), escape_seed=5)
+    usable = torch.ones(64, 8, dtype=torch.bool)
+    first = search._random_usable(usable)
+    later = search._random_usable(usable)
+    search.reseed()
+    assert torch.equal(search._random_usable(usable), first)
+    assert not torch.equal(later, first)

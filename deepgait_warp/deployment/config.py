@@ -46,6 +46,12 @@ class DeploymentConfig:
     # robot is tracking that plan, a few centimetres off it (on a flight of stairs a median 4.5 cm
     # ahead at a phase switch; docs/deployment.md, "Attitude on a flight"); 0: measured phase only.
     reference_tolerance_m: float = field(default=0.10, metadata=bounds(0.0, 0.5))
+    # A planner that plans against the LP (``bind``: the LP-search crawl, the checked planner) and
+    # found nothing feasible from the measured phase plans again, for robots within
+    # ``reference_tolerance_m`` of their planned base, from the measured feet under the planned base
+    # pose and velocity: the measured base, not the feet, is what makes its proposals infeasible
+    # (docs/deployment.md, "Refused from the measured base").
+    replan_from_reference: bool = True
     # Replans are batched over this many control steps: a robot entering a phase is measured then
     # (the planner's and the LP's view of it is that instant's), and the robots that entered a phase
     # within the window are planned together, at the latest this many steps minus one later, or

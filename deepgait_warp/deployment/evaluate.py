@@ -38,9 +38,9 @@ CONTROLLERS = ("planned_base", "model_based", "policy")
 DEPLOY_EVAL_SEED = 7
 
 
-def planner_for(name: str, policy, action_cfg, budget: int, gap_depth_m: float):
+def planner_for(name: str, policy, action_cfg, budget: int, gap_depth_m: float, search_options: dict | None = None):
     """The planner callable of a --planner name (``action_cfg``: the decoding it runs in,
-    ``planner_env_config``'s)."""
+    ``planner_env_config``'s); the search with ``DEPLOYED_SEARCH_OPTIONS`` updated by ``search_options``."""
     from deepgait_warp.planner.baselines import HeightmapCrawl, ScriptedCrawl
     from deepgait_warp.planner.search import DEPLOYED_SEARCH_OPTIONS, SearchCrawl
 
@@ -51,7 +51,7 @@ def planner_for(name: str, policy, action_cfg, budget: int, gap_depth_m: float):
     if name == "scripted_crawl":
         return ScriptedCrawl(action_cfg, budget)
     if name == "search_crawl":
-        return SearchCrawl(action_cfg, budget, gap_depth_m, **DEPLOYED_SEARCH_OPTIONS)
+        return SearchCrawl(action_cfg, budget, gap_depth_m, **{**DEPLOYED_SEARCH_OPTIONS, **(search_options or {})})
     raise UserInputError(f"--planner: unknown planner {name!r}; expected one of {', '.join(PLANNERS)}")
 
 
@@ -113,6 +113,8 @@ def run_row(planner, controller, planner_cfg, view, section, budget: int, seed: 
         cfg = dataclasses.replace(cfg, action=dataclasses.replace(cfg.action, foothold_edge_shift_m=shift))
     penv = PlannerEnv(cfg, view=view, section=section)
     start, goal = penv.phase.clone(), penv.goal.clone()
+    reseed = getattr(planner, "reseed", lambda: None)     # a planner with random draws of its own
+    reseed()
     t0 = time.monotonic()
     hierarchy = Hierarchy(planner, controller, cfg, view, penv.transition, start, goal, budget,
                           cfg=deploy_cfg, controller_cfg=controller_cfg, seed=seed)
@@ -143,6 +145,7 @@ def run_row(planner, controller, planner_cfg, view, section, budget: int, seed: 
         "wall_s": wall_s,
     }
     if planner_only:
+        reseed()
         only = evaluate_policy(planner, cfg, PlannerEnv(cfg, view=view, section=section))
         row["planner_only_esr"] = only["esr"]
         row["esr_gap"] = only["esr"] - row["esr"]

@@ -19,7 +19,10 @@ before its phase ends; docs/deployment.md, "Timing"):
    measured phase k -> proposal. A planner that plans against its env (``bind``: the LP-search
    crawl) is first bound to a ``PlanningContext`` of these robots' measured phases and this LP;
 4. **accepted**: the proposal becomes plan phase k+1 (footholds, contacts, duration
-   t_elapsed + t_switch), so that a foot lifting in phase k swings to its proposed foothold;
+   t_elapsed + t_switch), so that a foot lifting in phase k swings to its proposed foothold; a
+   proposal refused from the measured phase is still taken where it is feasible from the phase as
+   planned (the robot within ``reference_tolerance_m`` of it), and a planner bound to the LP plans
+   once more from the measured feet under the planned base (``replan_from_reference``);
    **rejected**: phase k+1 becomes an all-feet stance of ``fallback_stance_s`` on the measured
    feet (a lifting foot lands back where it lifted off) and the planner tries again at its end;
    ``max_rejections`` rejections in a row end the episode as infeasible;
@@ -294,6 +297,35 @@ class Hierarchy:
         accepted[bad[found]] = True
         return accepted
 
+    def _replan_from_reference(self, planned: PhaseBatch, now: PhaseBatch, timed: PhaseBatch, proposal: PhaseBatch,
+                               accepted: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
+        """Rejected rows whose measured base lies within ``reference_tolerance_m`` of the planned one:
+        a planner that plans against the LP plans again from the measured feet under the planned
+        base pose and velocity (timed as measured), and its proposal, decoded and checked from that
+        phase, replaces the rejected one where the LP accepts it (in place; counted in
+        ``reference_accepts``). Returns the new accepted mask."""
+        pcfg = self.planner_cfg
+        near = (~accepted & ((timed.position - planned.position.to(timed.position)).norm(dim=1)
+                             <= self.cfg.reference_tolerance_m)).nonzero().squeeze(1)
+        if near.numel() == 0:
+            return accepted
+        base = {"position": planned.position[near].to(timed.position), "euler": planned.euler[near].to(timed.euler),
+                "velocity": planned.velocity[near].to(timed.velocity)}
+        ref_timed = dataclasses.replace(timed.select(near), **base)
+        ref_now = dataclasses.replace(now.select(near), **base)
+        goal, used = self.goal[rows[near]], self.phases_used[rows[near]]
+        self.planner_policy.bind(PlanningContext(ref_timed, goal, used, self.view, pcfg, self.transition,
+                                                 self.max_phases))
+        actions = self.planner_policy(observe_phases(self.view, pcfg, self.max_phases, ref_now, goal, used))
+        tried, _ = decode_actions(actions.to(self.device).float(), ref_now, self.view.height_at, pcfg.action)
+        ok = self.transition(ref_timed, tried) == FEASIBLE
+        accepted = accepted.clone()
+        if bool(ok.any()):
+            proposal.set_rows(near[ok], tried.select(ok.nonzero().squeeze(1)))
+            accepted[near[ok]] = True
+            self.reference_accepts[rows[near[ok]]] += 1
+        return accepted
+
     def _fallback(self, now: PhaseBatch) -> PhaseBatch:
         """What replaces a rejected proposal: an all-feet stance of ``fallback_stance_s`` on the
         measured feet, at rest, the base moving to the planner's neutral base of that stance (balanced,
@@ -358,6 +390,8 @@ class Hierarchy:
         actions = self.planner_policy(obs)
         proposal, _ = decode_actions(actions.to(self.device).float(), now, self.view.height_at, pcfg.action)
         accepted = self._check(planned, timed, proposal, rows)
+        if cfg.replan_from_reference and hasattr(self.planner_policy, "bind") and not bool(accepted.all()):
+            accepted = self._replan_from_reference(planned, now, timed, proposal, accepted, rows)
         if cfg.retry_candidates > 0 and not bool(accepted.all()):
             accepted = self._retry(now, timed, actions.to(self.device).float(), proposal, accepted, rows)
 

@@ -162,24 +162,37 @@ class SearchCrawl(HeightmapCrawl):
                  turn_rad: float = SEARCH_TURN_RAD, min_gain_m: float = SEARCH_MIN_GAIN_M,
                  lowered_base: float | None = SEARCH_LOWERED_BASE,
                  escape_seed: int | None = 0, stance_half_width_m: float | None = None,
-                 side_lead_max_m: float | None = None):
+                 side_lead_max_m: float | None = None, t_elapsed_s: float | None = None,
+                 t_switch_s: float | None = None):
         """``escape_seed``: the seed of the random choices where no candidate gains (module doc);
         None: the first feasible one in order, as without the rule. ``stance_half_width_m``,
-        ``side_lead_max_m``: as ``HeightmapCrawl``'s (``DEPLOYED_SEARCH_OPTIONS``)."""
+        ``side_lead_max_m``: as ``HeightmapCrawl``'s (``DEPLOYED_SEARCH_OPTIONS``). ``t_elapsed_s``,
+        ``t_switch_s``: every proposed phase's timing (s: from its start to its reference instant,
+        and on to its end; the slow lifts' t_switch stays ``slow_t_switch``); None: the action
+        range's middle (0.6 s each by default)."""
         super().__init__(action_cfg, max_phases, gap_depth_m, lead_m=lead_m, stance_half_width_m=stance_half_width_m,
                          side_lead_max_m=side_lead_max_m)
         self.turn_rad = turn_rad
-        self.escape = None if escape_seed is None else torch.Generator().manual_seed(escape_seed)
+        self.escape_seed = escape_seed
+        self.escape = None
+        self.reseed()
         self.min_gain_m = min_gain_m
         self.footholds = footholds
         self.step_columns = int(torch.unique(self.candidates[:, 0]).numel())
         self.base_moves = torch.tensor(base_moves, dtype=torch.float32)
         self.slow_t_switch = slow_t_switch
+        self.t_elapsed_s, self.t_switch_s = t_elapsed_s, t_switch_s
         self.lowered_base = lowered_base
         self.env = None
         self.prefer = None         # (N,A) actions to label nearest to (``nearest_feasible``)
         self.lp_cases = 0          # LP checks asked for, lookahead included
         self.other_leg_lifts = 0   # lifts of a leg out of the crawl's order (module doc)
+
+    def reseed(self) -> None:
+        """Restart the random choices where no candidate gains from ``escape_seed``: two runs of
+        the same episodes (physics, then the planner-only MDP) draw the same."""
+        if self.escape_seed is not None:
+            self.escape = torch.Generator().manual_seed(self.escape_seed)
 
     def bind(self, env) -> "SearchCrawl":
         """Plan against ``env``'s current phases, terrain and transition check (a ``PlannerEnv`` or
@@ -204,12 +217,16 @@ class SearchCrawl(HeightmapCrawl):
 
     def turned(self, phase: PhaseBatch, goal: torch.Tensor, actions: torch.Tensor, turn_rad: float) -> torch.Tensor:
         """``actions`` (N,A) from ``phase`` (N rows) turning the base towards ``goal`` (N,3) by the
-        heading error, at most ``turn_rad``."""
+        heading error, at most ``turn_rad``, and timed by ``t_elapsed_s``, ``t_switch_s`` where set."""
         direction = goal_direction(phase.position, goal)
         error = wrap_angle(torch.atan2(direction[:, 1], direction[:, 0]) - phase.yaw)
         out = actions.clone()
         out[:, self.names.index("base_dyaw")] = normalised_action(error.clamp(-turn_rad, turn_rad),
                                                                    self.cfg.base_dyaw_range_rad)
+        for name, value_s in (("t_elapsed", self.t_elapsed_s), ("t_switch", self.t_switch_s)):
+            if value_s is not None:
+                out[:, self.names.index(name)] = normalised_action(torch.full_like(error, value_s),
+                                                                   getattr(self.cfg, f"{name}_range_s"))
         return out
 
     def lift_variants(self, base: torch.Tensor) -> torch.Tensor:
