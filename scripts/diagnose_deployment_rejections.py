@@ -30,7 +30,7 @@ import torch
 from deepgait_warp.deployment.config import DeploymentConfig, deployed_planner_path
 from deepgait_warp.deployment.evaluate import PLANNERS, evaluate_deployment
 from deepgait_warp.errors import UserInputError
-from deepgait_warp.deployment.hierarchy import Hierarchy
+from deepgait_warp.deployment.hierarchy import Hierarchy, under_planned_base
 from deepgait_warp.frames import rotate_xy_by_yaw
 from deepgait_warp.planner.actions import decode_actions
 from deepgait_warp.planner.observations import observe_phases
@@ -39,14 +39,13 @@ from deepgait_warp.planner.search import PlanningContext
 from deepgait_warp.transition_status import FEASIBLE
 
 FIXES = ("position", "height", "velocity", "euler", "feet", "base")
-BASE = ("position", "euler", "velocity")
 
 
 def _swap(measured, planned, name: str):
     """``measured`` with one quantity put back to its planned value ("base": the base's pose and
     velocity, the feet as measured)."""
     if name == "base":
-        return dataclasses.replace(measured, **{k: getattr(planned, k).to(getattr(measured, k)) for k in BASE})
+        return under_planned_base(measured, planned)
     if name == "height":
         position = measured.position.clone()
         position[:, 2] = planned.position[:, 2].to(position)

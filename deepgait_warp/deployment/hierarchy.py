@@ -70,6 +70,13 @@ def measured_phase(state, rows: torch.Tensor, planned: PhaseBatch, foot_radius_m
                       t_switch=planned.t_switch.clone())
 
 
+def under_planned_base(phase: PhaseBatch, planned: PhaseBatch) -> PhaseBatch:
+    """``phase`` with the base pose and velocity of ``planned`` (the same robots), its feet, contact
+    set and timings kept: where a re-plan under the planned base starts from."""
+    return dataclasses.replace(phase, **{name: getattr(planned, name).to(getattr(phase, name))
+                                         for name in ("position", "euler", "velocity")})
+
+
 class Hierarchy:
     """N robots walking from the planner's start phases towards its goals (module doc).
 
@@ -309,10 +316,8 @@ class Hierarchy:
                              <= self.cfg.reference_tolerance_m)).nonzero().squeeze(1)
         if near.numel() == 0:
             return accepted
-        base = {"position": planned.position[near].to(timed.position), "euler": planned.euler[near].to(timed.euler),
-                "velocity": planned.velocity[near].to(timed.velocity)}
-        ref_timed = dataclasses.replace(timed.select(near), **base)
-        ref_now = dataclasses.replace(now.select(near), **base)
+        ref_timed = under_planned_base(timed.select(near), planned.select(near))
+        ref_now = under_planned_base(now.select(near), planned.select(near))
         goal, used = self.goal[rows[near]], self.phases_used[rows[near]]
         self.planner_policy.bind(PlanningContext(ref_timed, goal, used, self.view, pcfg, self.transition,
                                                  self.max_phases))
