@@ -660,16 +660,10 @@ def test_a_robot_whose_phase_ends_within_the_window_is_planned_before_it_ends():
 def test_the_sweep_script_starts_from_the_deployed_controllers_defaults():
     """``-`` is the controller `deepgait run` deploys; a setting changes only the fields it names;
     an unknown name is refused with the names allowed."""
-    import importlib.util
-    from pathlib import Path
-
     from deepgait_warp.controller.planned_base import PlannedBaseController
     from deepgait_warp.errors import UserInputError
 
-    path = Path(__file__).resolve().parents[1] / "scripts" / "sweep_deployment.py"
-    spec = importlib.util.spec_from_file_location("sweep_deployment", path)
-    sweep = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(sweep)
+    sweep = _script("sweep_deployment")
     deployed = PlannedBaseController()
     default = sweep.build_controller(sweep.parse_setting("-"))
     assert default.cfg == deployed.cfg and default.support_weight == deployed.support_weight

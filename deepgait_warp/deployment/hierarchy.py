@@ -316,8 +316,9 @@ class Hierarchy:
                              <= self.cfg.reference_tolerance_m)).nonzero().squeeze(1)
         if near.numel() == 0:
             return accepted
-        ref_timed = under_planned_base(timed.select(near), planned.select(near))
-        ref_now = under_planned_base(now.select(near), planned.select(near))
+        planned_near = planned.select(near)
+        ref_timed = under_planned_base(timed.select(near), planned_near)
+        ref_now = under_planned_base(now.select(near), planned_near)
         goal, used = self.goal[rows[near]], self.phases_used[rows[near]]
         self.planner_policy.bind(PlanningContext(ref_timed, goal, used, self.view, pcfg, self.transition,
                                                  self.max_phases))
