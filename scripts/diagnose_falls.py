@@ -1,13 +1,14 @@
 """Why deployed robots fall: for every fall of one ``deepgait run`` row, what the robot was doing.
 
     python scripts/diagnose_falls.py --terrain random_stairs --section step_down --episodes 32 --seed 11 \
-        [--planner search_crawl]
+        [--planner search_crawl [--search lift_t_elapsed_s=0.3,lift_t_switch_s=0.3]]
 
 Per fall it prints the time, the cause (tipped over / body contact), the attitude at the end (the
 direction it tipped in its heading frame), the non-foot bodies touching the terrain over the last
 0.3 s (a body that touched only in the step that ended the episode is not seen: the env respawns
 the robot within that step), the feet the plan had in swing and the feet measured in contact,
-and each foot's height above its target; then a tally over the falls. Tuning seeds only: the
+and each foot's height above its target; then a tally over the falls (by cause, swing, direction,
+and whether it came in the first ``EARLY_PHASES`` phases: on a section's approach). Tuning seeds only: the
 held-out seed 7 stays for the figures in docs/results.md.
 """
 
@@ -23,12 +24,14 @@ from deepgait_warp.errors import UserInputError
 from deepgait_warp.frames import matrix_to_rpy
 from deepgait_warp.deployment.config import deployed_planner_path
 from deepgait_warp.planner.policy import load_planner_policy
+from deepgait_warp.planner.search import parse_search_options
 from deepgait_warp.robot.anymal_b import LEG_NAMES
 from deepgait_warp.robot.model import NON_FOOT_GEOMS
 
 FEET = LEG_NAMES
 BODIES = NON_FOOT_GEOMS   # the order of Sim.body_contact
 WINDOW_S = 0.3
+EARLY_PHASES = 10
 
 
 class FallRecorder:
@@ -80,11 +83,15 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--planner-policy")
     ap.add_argument("--planner", choices=PLANNERS, default="policy", help="the planner deployed (as deepgait run --planner)")
+    ap.add_argument("--search", default="-", help="the search crawl's options over its deployed ones: name=value,...")
     args = ap.parse_args()
     try:
+        search_options = parse_search_options(args.search)
+        if search_options and args.planner != "search_crawl":
+            raise UserInputError("--search: needs --planner search_crawl")
         planner = load_planner_policy(deployed_planner_path(args.planner_policy, args.terrain))
         result = evaluate_deployment(planner, args.terrain, args.section, args.episodes, args.seed,
-                                     planners=(args.planner,), recorders=[FallRecorder])
+                                     planners=(args.planner,), recorders=[FallRecorder], search_options=search_options)
     except UserInputError as exc:
         ap.exit(2, f"{ap.prog}: error: {exc}\n")
     row = result["rows"][0]
@@ -98,6 +105,7 @@ def main() -> None:
     tally = collections.Counter()
     for f in falls:
         tally[f"cause {f['cause']}"] += 1
+        tally[f"phase < {EARLY_PHASES}" if f["phase"] < EARLY_PHASES else f"phase >= {EARLY_PHASES}"] += 1
         tally["swing " + (",".join(f["swing"]) or "-")] += 1
         for b in f["bodies"]:
             tally[f"body {b}"] += 1

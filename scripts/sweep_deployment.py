@@ -6,7 +6,7 @@
 
 Each positional argument is one setting: comma-separated ``name=value`` pairs (``-`` for the
 defaults), each name a field of ``ModelBasedConfig``, of ``PlannedBaseController``
-(``support_weight``, ``lead_s``), of the LP-search crawl's options (``SEARCH_FIELDS``, over
+(``support_weight``, ``lead_s``), of the LP-search crawl's options (``SEARCH_OPTION_FIELDS``, over
 ``DEPLOYED_SEARCH_OPTIONS``; with ``--planner search_crawl``), of ``DeploymentConfig``, of the planner's ``ActionConfig`` (its
 decoding, e.g. ``foothold_edge_radius_m``) or of ``SimConfig`` (the joint PD's gains).
 Every setting runs the same episodes (starts, goals, spawn) from the same seed, the shipped planner
@@ -32,11 +32,10 @@ from deepgait_warp.controller.planned_base import PlannedBaseController
 from deepgait_warp.deployment.config import DeploymentConfig, deployed_planner_path
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.planner.config import ActionConfig
+from deepgait_warp.planner.search import SEARCH_OPTION_FIELDS
 from deepgait_warp.sim.world import SimConfig
 
 CONTROLLER_FIELDS = ("support_weight", "lead_s")
-SEARCH_FIELDS = ("t_elapsed_s", "t_switch_s", "lead_m", "stance_half_width_m", "side_lead_max_m", "turn_rad", "min_gain_m",
-                 "slow_t_switch", "lowered_base")
 TABLES = {"model_based": ModelBasedConfig, "deployment": DeploymentConfig, "action": ActionConfig, "sim": SimConfig}
 
 
@@ -51,12 +50,12 @@ def parse_setting(text: str) -> dict[str, dict]:
         key, sep, value = item.partition("=")
         if not sep:
             raise UserInputError(f"setting {item!r}: expected name=value")
-        if key in CONTROLLER_FIELDS or key in SEARCH_FIELDS:
+        if key in CONTROLLER_FIELDS or key in SEARCH_OPTION_FIELDS:
             out["controller" if key in CONTROLLER_FIELDS else "search"][key] = float(value)
             continue
         table = next((t for t, names in fields.items() if key in names), None)
         if table is None:
-            allowed = sorted({*CONTROLLER_FIELDS, *SEARCH_FIELDS, *(n for names in fields.values() for n in names)})
+            allowed = sorted({*CONTROLLER_FIELDS, *SEARCH_OPTION_FIELDS, *(n for names in fields.values() for n in names)})
             raise UserInputError(f"setting {key!r} is not a field; expected one of {', '.join(allowed)}")
         kind = fields[table][key]
         out[table][key] = (value if kind in (str, "str") else int(value) if kind in (int, "int")

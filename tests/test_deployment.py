@@ -709,3 +709,16 @@ def test_the_rejection_diagnosis_puts_back_one_planned_quantity_at_a_time():
             assert torch.equal(getattr(out, f.name), getattr(measured, f.name)) == (f.name not in changed), (name, f.name)
     height = diagnose._swap(measured, planned, "height").position
     assert torch.equal(height[:, :2], measured.position[:, :2]) and torch.equal(height[:, 2], planned.position[:, 2])
+
+
+def test_the_fall_diagnosis_takes_search_options_for_the_search_only(monkeypatch, capsys):
+    """``--search`` names the search crawl's options; beside another planner, or with a name that
+    is not one, it exits 2 with one line."""
+    diagnose = _script("diagnose_falls")
+    for argv, message in ((["--search", "lead_m=0.2"], "--search: needs --planner search_crawl"),
+                          (["--planner", "search_crawl", "--search", "moon=1"], "search option 'moon' is unknown")):
+        monkeypatch.setattr("sys.argv", ["diagnose_falls.py", *argv])
+        with pytest.raises(SystemExit) as exit_info:
+            diagnose.main()
+        assert exit_info.value.code == 2
+        assert message in capsys.readouterr().err

@@ -142,6 +142,32 @@ def test_t_elapsed_s_and_t_switch_s_time_every_proposed_phase_but_the_slow_lifts
     assert torch.allclose(action_value(a[:, te], env2.cfg.action.t_elapsed_range_s), torch.full((8,), middle), atol=1e-5)
 
 
+def test_lift_timing_times_the_three_foot_phases_alone():
+    """``lift_t_elapsed_s``, ``lift_t_switch_s`` time the lifts' three-foot phases (but the slow
+    variants' t_switch); the landings keep ``t_elapsed_s``, ``t_switch_s`` (here the ranges' middle)."""
+    env, timed = _env(lambda prev, nxt: torch.ones(prev.num, dtype=torch.bool), n=8, seed=3, lift_t_elapsed_s=0.2,
+                      lift_t_switch_s=0.4)
+    names = action_names(env.cfg.action)
+    te, ts = names.index("t_elapsed"), names.index("t_switch")
+    middle = sum(env.cfg.action.t_elapsed_range_s) / 2
+    obs = env.get_observations()
+    kinds = set()
+    for _ in range(4):                      # lifts and landings
+        lifting = env.phase.contacts.all(1)
+        a = timed(obs)
+        elapsed = action_value(a[:, te], env.cfg.action.t_elapsed_range_s)
+        switch = action_value(a[:, ts], env.cfg.action.t_switch_range_s)
+        slow = torch.isclose(a[:, ts], torch.full_like(a[:, ts], timed.slow_t_switch))
+        want_elapsed = torch.where(lifting, 0.2, middle)
+        want_switch = torch.where(lifting, 0.4, middle)
+        assert torch.allclose(elapsed, want_elapsed, atol=1e-5)
+        assert torch.allclose(switch[~slow], want_switch[~slow], atol=1e-5)
+        kinds.update(lifting.tolist())
+        obs, _, dones, _ = env.step(a)
+        assert not dones.any()
+    assert kinds == {True, False}
+
+
 def test_where_the_lp_refuses_every_turn_the_search_goes_straight():
     env, search = _env(lambda prev, nxt: wrap_angle(nxt.yaw - prev.yaw).abs() < 1e-4, n=16, seed=3, turn_rad=0.1)
     assert bool((_heading_error(env).abs() > 1e-3).all())
@@ -439,3 +465,19 @@ def test_reseed_restarts_the_escape_draws():
     search.reseed()
     assert torch.equal(search._random_usable(usable), first)
     assert not torch.equal(later, first)
+
+
+def test_search_options_parse_by_name_and_every_name_is_a_constructor_option():
+    import inspect
+
+    from deepgait_warp.errors import UserInputError
+    from deepgait_warp.planner.search import SEARCH_OPTION_FIELDS, parse_search_options
+
+    assert parse_search_options("-") == {}
+    assert parse_search_options("lift_t_elapsed_s=0.3,lead_m=0.15") == {"lift_t_elapsed_s": 0.3, "lead_m": 0.15}
+    with pytest.raises(UserInputError, match="'moon' is unknown; expected one of t_elapsed_s"):
+        parse_search_options("moon=1")
+    with pytest.raises(UserInputError, match="lead_m: 'far' is not a number"):
+        parse_search_options("lead_m=far")
+    assert set(SEARCH_OPTION_FIELDS) <= set(inspect.signature(SearchCrawl).parameters)
+

@@ -158,11 +158,12 @@ def run_row(planner, controller, planner_cfg, view, section, budget: int, seed: 
 def evaluate_deployment(planner_policy, terrain_name: str, section_choice: str | None, episodes: int, seed: int,
                         planners=("policy",), controllers=("planned_base",), controller_policy=None,
                         controller_cfg: ControllerEnvConfig | None = None,
-                        deploy_cfg: DeploymentConfig | None = None, recorders=(), **overrides) -> dict:
+                        deploy_cfg: DeploymentConfig | None = None, recorders=(), search_options: dict | None = None,
+                        **overrides) -> dict:
     """Rows for every (section, planner, controller); ``section_choice`` None: the terrain's own
     episode distribution (goals 1-2 m from the start), else a section name or "all".
     ``recorders`` (hierarchy -> recorder) watch the first row only; they come back in
-    ``result["recorders"]``."""
+    ``result["recorders"]``. ``search_options``: ``planner_for``'s, for the search crawl."""
     from deepgait_warp.planner.config import load_env_terrain
     from deepgait_warp.planner.evaluate import env_config_for, training_seed
     from deepgait_warp.planner.sections import phase_budget, select_sections
@@ -183,7 +184,7 @@ def evaluate_deployment(planner_policy, terrain_name: str, section_choice: str |
                                                                     ep.success_radius_m)
         for pname in planners:
             planner_cfg = planner_env_config(pname, cfg)
-            planner = planner_for(pname, planner_policy, planner_cfg.action, budget, ep.gap_depth_m)
+            planner = planner_for(pname, planner_policy, planner_cfg.action, budget, ep.gap_depth_m, search_options)
             for cname, controller in built.items():
                 first = not rows
                 label = f"{'all episodes' if section is None else section.name} / {pname} / {cname}"

@@ -58,6 +58,7 @@ import dataclasses
 
 import torch
 
+from deepgait_warp.errors import UserInputError
 from deepgait_warp.frames import rotate_xy_by_yaw, wrap_angle
 from deepgait_warp.planner.actions import action_value, decode_actions, normalised_action
 from deepgait_warp.robot.anymal_b import LEG_NAMES
@@ -100,6 +101,27 @@ SEARCH_MIN_GAIN_M = 0.05
 # faster (docs/deployment.md, "The search in physics").
 DEPLOYED_SEARCH_OPTIONS = {"stance_half_width_m": float(start_stance_feet_xy("hfe")[0, 1]), "lead_m": 0.2,
                            "side_lead_max_m": 0.0, "turn_rad": 0.25}
+
+
+# ``SearchCrawl``'s numeric options a deployment script may set over ``DEPLOYED_SEARCH_OPTIONS``
+# (``scripts/sweep_deployment.py``, ``scripts/diagnose_falls.py --search``).
+SEARCH_OPTION_FIELDS = ("t_elapsed_s", "t_switch_s", "lift_t_elapsed_s", "lift_t_switch_s", "lead_m",
+                        "stance_half_width_m", "side_lead_max_m", "turn_rad", "min_gain_m", "slow_t_switch",
+                        "lowered_base")
+
+
+def parse_search_options(text: str) -> dict[str, float]:
+    """``name=value,...`` (names of ``SEARCH_OPTION_FIELDS``) -> {name: float}; "-": none."""
+    out: dict[str, float] = {}
+    for item in ([] if text in ("", "-") else text.split(",")):
+        key, _, value = item.partition("=")
+        if key not in SEARCH_OPTION_FIELDS:
+            raise UserInputError(f"search option {key!r} is unknown; expected one of {', '.join(SEARCH_OPTION_FIELDS)}")
+        try:
+            out[key] = float(value)
+        except ValueError:
+            raise UserInputError(f"search option {key}: {value!r} is not a number") from None
+    return out
 
 
 def goal_direction(position: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
@@ -163,13 +185,17 @@ class SearchCrawl(HeightmapCrawl):
                  lowered_base: float | None = SEARCH_LOWERED_BASE,
                  escape_seed: int | None = 0, stance_half_width_m: float | None = None,
                  side_lead_max_m: float | None = None, t_elapsed_s: float | None = None,
-                 t_switch_s: float | None = None):
+                 t_switch_s: float | None = None, lift_t_elapsed_s: float | None = None,
+                 lift_t_switch_s: float | None = None):
         """``escape_seed``: the seed of the random choices where no candidate gains (module doc);
         None: the first feasible one in order, as without the rule. ``stance_half_width_m``,
         ``side_lead_max_m``: as ``HeightmapCrawl``'s (``DEPLOYED_SEARCH_OPTIONS``). ``t_elapsed_s``,
         ``t_switch_s``: every proposed phase's timing (s: from its start to its reference instant,
         and on to its end; the slow lifts' t_switch stays ``slow_t_switch``); None: the action
-        range's middle (0.6 s each by default)."""
+        range's middle (0.6 s each by default). ``lift_t_elapsed_s``, ``lift_t_switch_s``: the same
+        for the lifts' three-foot phases alone (None: as the others); a short swing in a long
+        four-foot stance keeps the base, which moves between the phases' reference poses, inside
+        the support triangle until the foot is down (docs/deployment.md, "Phase timing by kind")."""
         super().__init__(action_cfg, max_phases, gap_depth_m, lead_m=lead_m, stance_half_width_m=stance_half_width_m,
                          side_lead_max_m=side_lead_max_m)
         self.turn_rad = turn_rad
@@ -182,6 +208,7 @@ class SearchCrawl(HeightmapCrawl):
         self.base_moves = torch.tensor(base_moves, dtype=torch.float32)
         self.slow_t_switch = slow_t_switch
         self.t_elapsed_s, self.t_switch_s = t_elapsed_s, t_switch_s
+        self.lift_t_elapsed_s, self.lift_t_switch_s = lift_t_elapsed_s, lift_t_switch_s
         self.lowered_base = lowered_base
         self.env = None
         self.prefer = None         # (N,A) actions to label nearest to (``nearest_feasible``)
@@ -217,16 +244,21 @@ class SearchCrawl(HeightmapCrawl):
 
     def turned(self, phase: PhaseBatch, goal: torch.Tensor, actions: torch.Tensor, turn_rad: float) -> torch.Tensor:
         """``actions`` (N,A) from ``phase`` (N rows) turning the base towards ``goal`` (N,3) by the
-        heading error, at most ``turn_rad``, and timed by ``t_elapsed_s``, ``t_switch_s`` where set."""
+        heading error, at most ``turn_rad``, and timed by ``t_elapsed_s``, ``t_switch_s`` where set
+        (from a four-foot ``phase``, a lift: by ``lift_t_elapsed_s``, ``lift_t_switch_s`` where set)."""
         direction = goal_direction(phase.position, goal)
         error = wrap_angle(torch.atan2(direction[:, 1], direction[:, 0]) - phase.yaw)
         out = actions.clone()
         out[:, self.names.index("base_dyaw")] = normalised_action(error.clamp(-turn_rad, turn_rad),
                                                                    self.cfg.base_dyaw_range_rad)
-        for name, value_s in (("t_elapsed", self.t_elapsed_s), ("t_switch", self.t_switch_s)):
+        lifting = phase.contacts.all(1)
+        for name, value_s, lift_value_s in (("t_elapsed", self.t_elapsed_s, self.lift_t_elapsed_s),
+                                            ("t_switch", self.t_switch_s, self.lift_t_switch_s)):
+            column, value_range = self.names.index(name), getattr(self.cfg, f"{name}_range_s")
             if value_s is not None:
-                out[:, self.names.index(name)] = normalised_action(torch.full_like(error, value_s),
-                                                                   getattr(self.cfg, f"{name}_range_s"))
+                out[:, column] = normalised_action(torch.full_like(error, value_s), value_range)
+            if lift_value_s is not None:
+                out[lifting, column] = normalised_action(torch.full_like(error[lifting], lift_value_s), value_range)
         return out
 
     def lift_variants(self, base: torch.Tensor) -> torch.Tensor:
