@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Warm-start a planner actor by cloning a model-based crawl (behaviour cloning + DAgger), for PPO to refine.
 
-    python scripts/clone_crawl.py --init CHECKPOINT.pt --out CLONED.pt [--teacher heightmap|search|search_nearest]
+    python scripts/clone_crawl.py --init CHECKPOINT.pt --out CLONED.pt [--teacher heightmap|search|search_deployed|search_nearest]
         [--sections stairs_up,stairs_down,bridge] [--keep usual,SECTION,...] [--envs 256] [--steps 120]
         [--epochs 30] [--dagger 0] [--seed 0] [--std 0.1] [--courses 0 [--course-waypoints spaced|landings] [--course-sections gaps,...] [--course-repeat 1]
         [--retries K [--retry-noise S] [--lookahead L [--lookahead-depth D]]]]
@@ -14,6 +14,9 @@ Teachers (planner/baselines.py, planner/search.py):
   to 0.55 m along x and ±0.2 m across (``search_env_config``; 0.45 and ±0.1 m before 25 Dec;
   the shipped checked clone records the ranges it was cloned with). The clone is written with that env config (its
   action decoding), so it is evaluated and trained in the decoding its teacher used;
+- ``search_deployed``: the same search with the gait ``deepgait run --planner search_crawl``
+  deploys in physics (``DEPLOYED_SEARCH_OPTIONS``: the HFE stance, a 0.2 m lead along the heading,
+  0.25 rad turns), so the clone walks the gait that the planned-base controller carries;
 - ``search_nearest``: the same search, but of the candidates it would take it labels the one
   nearest the actor's own action (``SearchCrawl.nearest_feasible``): the --init actor's in the
   first round, the clone's in the DAgger rounds. The search's choices are many-valued (which
@@ -67,16 +70,17 @@ from deepgait_warp.planner.config import load_env_terrain
 from deepgait_warp.planner.env import PlannerEnv
 from deepgait_warp.planner.commands import add_retry_arguments, check_retry_arguments, checked_policy, retry_settings
 from deepgait_warp.planner.evaluate import env_config_for
-from deepgait_warp.planner.search import search_crawl_for, search_env_config
+from deepgait_warp.planner.search import DEPLOYED_SEARCH_OPTIONS, search_crawl_for, search_env_config
 from deepgait_warp.planner.sections import select_sections, with_phase_budget
 from deepgait_warp.planner.terrain_view import TerrainView
 
-TEACHERS = ("heightmap", "search", "search_nearest")
+TEACHERS = ("heightmap", "search", "search_deployed", "search_nearest")
+SEARCH_TEACHERS = ("search", "search_deployed", "search_nearest")
 
 
 def teacher_env_config(teacher: str, cfg):
     """The env config the teacher's actions are decoded in (and the clone is written with)."""
-    return search_env_config(cfg) if teacher in ("search", "search_nearest") else cfg
+    return search_env_config(cfg) if teacher in SEARCH_TEACHERS else cfg
 
 
 class KeepActor:
@@ -97,9 +101,10 @@ def make_teacher(teacher, env: PlannerEnv, prefer=None):
     cfg = env.cfg
     if callable(teacher):
         return teacher
-    if teacher in ("search", "search_nearest"):
-        search = search_crawl_for(cfg, env.max_episode_length).bind(env)
-        if teacher == "search":
+    if teacher in SEARCH_TEACHERS:
+        options = DEPLOYED_SEARCH_OPTIONS if teacher == "search_deployed" else {}
+        search = search_crawl_for(cfg, env.max_episode_length, **options).bind(env)
+        if teacher != "search_nearest":
             return search
         if prefer is None:
             raise ValueError("the search_nearest teacher needs an actor to label nearest")

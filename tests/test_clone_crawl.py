@@ -101,6 +101,24 @@ def test_search_nearest_labels_lie_nearer_the_actor_than_the_search_s_own():
     assert nearer > 0
 
 
+def test_the_deployed_search_teacher_is_the_search_with_the_deployed_gait():
+    from deepgait_warp.planner.config import default_config
+    from deepgait_warp.planner.env import PlannerEnv
+    from deepgait_warp.planner.search import DEPLOYED_SEARCH_OPTIONS
+
+    clone = load_script()
+    cfg = clone.teacher_env_config("search_deployed", default_config("flat_world", num_envs=4, seed=3))
+    assert cfg.action.foot_step_x_range_m == SEARCH_STEP_X_RANGE_M
+    env = PlannerEnv(cfg)
+    deployed, own = clone.make_teacher("search_deployed", env), clone.make_teacher("search", env)
+    for name, value in DEPLOYED_SEARCH_OPTIONS.items():
+        if name == "stance_half_width_m":
+            assert torch.allclose(deployed.stance_offsets[:, 1].abs(), torch.full((4,), value))
+            assert not torch.allclose(own.stance_offsets[:, 1].abs(), torch.full((4,), value))
+        else:
+            assert getattr(deployed, name) == value != getattr(own, name)
+
+
 @pytest.mark.parametrize("teacher", ["search", "search_nearest"])
 def test_the_clone_is_written_with_its_teachers_decoding_and_evaluates_in_it(tmp_path, teacher):
     from deepgait_warp.learning.checkpoint import load_checkpoint
