@@ -481,3 +481,23 @@ def test_search_options_parse_by_name_and_every_name_is_a_constructor_option():
         parse_search_options("lead_m=far")
     assert set(SEARCH_OPTION_FIELDS) <= set(inspect.signature(SearchCrawl).parameters)
 
+
+
+def test_the_base_turns_no_further_from_its_stance_than_stance_yaw_max_rad():
+    """With ``stance_yaw_max_rad`` the turned heading stays within it of the feet's own heading
+    (hind centre to front centre), however large ``turn_rad`` and the heading error are."""
+    from deepgait_warp.planner.search import stance_heading
+
+    env, search = _env(lambda prev, nxt: torch.ones(prev.num, dtype=torch.bool), n=16, seed=3, turn_rad=0.5,
+                       stance_yaw_max_rad=0.1)
+    error = _heading_error(env)
+    assert bool((error.abs() > 0.2).any())
+    obs = env.get_observations()
+    for _ in range(6):                      # lifts and landings
+        a = search(obs)
+        new_yaw = env.phase.yaw + _dyaw(env, a)
+        assert torch.all(wrap_angle(new_yaw - stance_heading(env.phase.feet)).abs() <= 0.1 + 1e-4)
+        obs, _, dones, _ = env.step(a)
+        assert not dones.any()
+    unbound = SearchCrawl(env.cfg.action, env.max_episode_length, env.cfg.episode.gap_depth_m, turn_rad=0.5).bind(env)
+    assert bool((_dyaw(env, unbound(obs)).abs() > 0.1 + 1e-3).any())

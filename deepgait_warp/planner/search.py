@@ -105,7 +105,7 @@ DEPLOYED_SEARCH_OPTIONS = {"stance_half_width_m": float(start_stance_feet_xy("hf
 
 # ``SearchCrawl``'s numeric options a deployment script may set over ``DEPLOYED_SEARCH_OPTIONS``
 # (``scripts/sweep_deployment.py``, ``scripts/diagnose_falls.py --search``).
-SEARCH_OPTION_FIELDS = ("t_elapsed_s", "t_switch_s", "lift_t_elapsed_s", "lift_t_switch_s", "lead_m",
+SEARCH_OPTION_FIELDS = ("t_elapsed_s", "t_switch_s", "lift_t_elapsed_s", "lift_t_switch_s", "stance_yaw_max_rad", "lead_m",
                         "stance_half_width_m", "side_lead_max_m", "turn_rad", "min_gain_m", "slow_t_switch",
                         "lowered_base")
 
@@ -122,6 +122,13 @@ def parse_search_options(text: str) -> dict[str, float]:
         except ValueError:
             raise UserInputError(f"search option {key}: {value!r} is not a number") from None
     return out
+
+
+def stance_heading(feet: torch.Tensor) -> torch.Tensor:
+    """(N,) rad: the world heading from the centre of the hind feet to that of the front feet
+    (``feet`` (N,4,3), legs LF, RF, LH, RH)."""
+    axis = feet[:, :2, :2].mean(1) - feet[:, 2:, :2].mean(1)
+    return torch.atan2(axis[:, 1], axis[:, 0])
 
 
 def goal_direction(position: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
@@ -186,7 +193,7 @@ class SearchCrawl(HeightmapCrawl):
                  escape_seed: int | None = 0, stance_half_width_m: float | None = None,
                  side_lead_max_m: float | None = None, t_elapsed_s: float | None = None,
                  t_switch_s: float | None = None, lift_t_elapsed_s: float | None = None,
-                 lift_t_switch_s: float | None = None):
+                 lift_t_switch_s: float | None = None, stance_yaw_max_rad: float | None = None):
         """``escape_seed``: the seed of the random choices where no candidate gains (module doc);
         None: the first feasible one in order, as without the rule. ``stance_half_width_m``,
         ``side_lead_max_m``: as ``HeightmapCrawl``'s (``DEPLOYED_SEARCH_OPTIONS``). ``t_elapsed_s``,
@@ -195,7 +202,10 @@ class SearchCrawl(HeightmapCrawl):
         range's middle (0.6 s each by default). ``lift_t_elapsed_s``, ``lift_t_switch_s``: the same
         for the lifts' three-foot phases alone (None: as the others); a short swing in a long
         four-foot stance keeps the base, which moves between the phases' reference poses, inside
-        the support triangle until the foot is down (docs/deployment.md, "Phase timing by kind")."""
+        the support triangle until the foot is down (docs/deployment.md, "Phase timing by kind").
+        ``stance_yaw_max_rad``: the turned base heading stays within this of the stance's own (the
+        heading from the hind feet's centre to the front feet's), so the base turns no faster than
+        its feet follow; None: no such bound."""
         super().__init__(action_cfg, max_phases, gap_depth_m, lead_m=lead_m, stance_half_width_m=stance_half_width_m,
                          side_lead_max_m=side_lead_max_m)
         self.turn_rad = turn_rad
@@ -209,6 +219,7 @@ class SearchCrawl(HeightmapCrawl):
         self.slow_t_switch = slow_t_switch
         self.t_elapsed_s, self.t_switch_s = t_elapsed_s, t_switch_s
         self.lift_t_elapsed_s, self.lift_t_switch_s = lift_t_elapsed_s, lift_t_switch_s
+        self.stance_yaw_max_rad = stance_yaw_max_rad
         self.lowered_base = lowered_base
         self.env = None
         self.prefer = None         # (N,A) actions to label nearest to (``nearest_feasible``)
@@ -248,9 +259,13 @@ class SearchCrawl(HeightmapCrawl):
         (from a four-foot ``phase``, a lift: by ``lift_t_elapsed_s``, ``lift_t_switch_s`` where set)."""
         direction = goal_direction(phase.position, goal)
         error = wrap_angle(torch.atan2(direction[:, 1], direction[:, 0]) - phase.yaw)
+        turn = error.clamp(-turn_rad, turn_rad)
+        if self.stance_yaw_max_rad is not None:
+            stance_yaw = stance_heading(phase.feet)
+            lead = wrap_angle(phase.yaw + turn - stance_yaw).clamp(-self.stance_yaw_max_rad, self.stance_yaw_max_rad)
+            turn = wrap_angle(stance_yaw + lead - phase.yaw)
         out = actions.clone()
-        out[:, self.names.index("base_dyaw")] = normalised_action(error.clamp(-turn_rad, turn_rad),
-                                                                   self.cfg.base_dyaw_range_rad)
+        out[:, self.names.index("base_dyaw")] = normalised_action(turn, self.cfg.base_dyaw_range_rad)
         lifting = phase.contacts.all(1)
         for name, value_s, lift_value_s in (("t_elapsed", self.t_elapsed_s, self.lift_t_elapsed_s),
                                             ("t_switch", self.t_switch_s, self.lift_t_switch_s)):
