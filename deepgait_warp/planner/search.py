@@ -98,9 +98,11 @@ SEARCH_MIN_GAIN_M = 0.05
 # between left and right feet) 0.3 m ahead *towards the goal*, so that a robot heading off its goal
 # crab-walks with a foot landing near its centre line. Deployed, the feet are laid on the HFE
 # stance (0.31 m apart) 0.2 m ahead along the heading only, and the base turns towards the goal
-# faster (docs/deployment.md, "The search in physics").
+# faster (docs/deployment.md, "The search in physics") but no further than 0.1 rad from its feet's
+# heading: turned ahead of its feet, the base stood on a support polygon sheared across it and
+# rolled over sideways ("The base turns with its feet").
 DEPLOYED_SEARCH_OPTIONS = {"stance_half_width_m": float(start_stance_feet_xy("hfe")[0, 1]), "lead_m": 0.2,
-                           "side_lead_max_m": 0.0, "turn_rad": 0.25}
+                           "side_lead_max_m": 0.0, "turn_rad": 0.25, "stance_yaw_max_rad": 0.1}
 
 
 # ``SearchCrawl``'s numeric options a deployment script may set over ``DEPLOYED_SEARCH_OPTIONS``
