@@ -16,7 +16,8 @@ Teachers (planner/baselines.py, planner/search.py):
   action decoding), so it is evaluated and trained in the decoding its teacher used;
 - ``search_deployed``: the same search with the gait ``deepgait run --planner search_crawl``
   deploys in physics (``DEPLOYED_SEARCH_OPTIONS``: the HFE stance, a 0.2 m lead along the heading,
-  0.25 rad turns), so the clone walks the gait that the planned-base controller carries;
+  turns of up to 0.25 rad a phase within 0.1 rad of the feet's heading), so the clone walks the
+  gait that the planned-base controller carries;
 - ``search_nearest``: the same search, but of the candidates it would take it labels the one
   nearest the actor's own action (``SearchCrawl.nearest_feasible``): the --init actor's in the
   first round, the clone's in the DAgger rounds. The search's choices are many-valued (which

@@ -35,7 +35,8 @@ find a gaining step again. Labelling nearest an actor's actions (``nearest_feasi
 ordered choice.
 
 Every candidate turns the base towards the goal by the heading error, at most ``turn_rad`` per
-phase (the crawl itself never turns, so a robot that starts facing 40 degrees off the course
+phase, and with ``stance_yaw_max_rad`` no further than that from the heading of its feet (the
+crawl itself never turns, so a robot that starts facing 40 degrees off the course
 walks it crabwise and its stance shears; landing steps chosen on the heightmap of the current
 heading are turned into the new one, so the foot lands on the chosen cell). Where no turning
 candidate is feasible the same search runs again without turning.
