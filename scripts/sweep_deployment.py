@@ -32,7 +32,7 @@ from deepgait_warp.controller.planned_base import PlannedBaseController
 from deepgait_warp.deployment.config import DeploymentConfig, deployed_planner_path
 from deepgait_warp.errors import UserInputError
 from deepgait_warp.planner.config import ActionConfig
-from deepgait_warp.planner.search import SEARCH_OPTION_FIELDS
+from deepgait_warp.planner.search import SEARCH_OPTION_FIELDS, parse_search_options
 from deepgait_warp.sim.world import SimConfig
 
 CONTROLLER_FIELDS = ("support_weight", "lead_s")
@@ -50,8 +50,11 @@ def parse_setting(text: str) -> dict[str, dict]:
         key, sep, value = item.partition("=")
         if not sep:
             raise UserInputError(f"setting {item!r}: expected name=value")
-        if key in CONTROLLER_FIELDS or key in SEARCH_OPTION_FIELDS:
-            out["controller" if key in CONTROLLER_FIELDS else "search"][key] = float(value)
+        if key in SEARCH_OPTION_FIELDS:
+            out["search"].update(parse_search_options(item))
+            continue
+        if key in CONTROLLER_FIELDS:
+            out["controller"][key] = float(value)
             continue
         table = next((t for t, names in fields.items() if key in names), None)
         if table is None:
